@@ -52,5 +52,6 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
 
 /// Load and validate a map with every signal the control program needs.
 pub fn load(file: &PathBuf) -> anyhow::Result<IoMap> {
-    IoMap::load(file, runtime::scan::REQUIRED_SIGNALS).map_err(|errors| anyhow!("{errors}"))
+    IoMap::load(file, runtime::process::required_signals(false))
+        .map_err(|errors| anyhow!("{errors}"))
 }

@@ -7,10 +7,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context as _, bail};
 use clap::{Args, ValueEnum};
-use runtime::control::learned::{Learned, LearnedConfig, SignalRanges};
 use runtime::control::retained::RetainedLearner;
-use runtime::control::{ControlConfig, Controller, PlantConstants, controller_by_name};
-use runtime::scan::{Clock, LOCKSTEP_SIGNALS, REQUIRED_SIGNALS, RunReport, ScanConfig, Scanner};
+use runtime::control::{ControlConfig, ControllerKind, PlantConstants, default_learner};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, RunReport, ScanConfig, Scanner};
 use runtime::timing::{RtConfig, WakeStrategy};
 use runtime::transport::{ModbusTcp, TcpConfig};
 
@@ -34,7 +34,7 @@ pub struct RunArgs {
     device: Option<SocketAddr>,
     /// Controller: paper-baseline, rule or learner.
     #[arg(long, default_value = "rule")]
-    controller: String,
+    controller: ControllerKind,
     /// Learner only: its retain file. Loaded at start when it exists (a corrupt or foreign
     /// file is refused and the run does not start), written every --retain-every episodes
     /// from a background thread and at shutdown, always atomically.
@@ -85,17 +85,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         ClockArg::Realtime => Clock::Realtime { speed: args.speed },
         ClockArg::Lockstep => Clock::Lockstep { speed: args.speed },
     };
-    let mut required = REQUIRED_SIGNALS.to_vec();
-    if clock != (Clock::Realtime { speed: args.speed }) {
-        required.extend_from_slice(LOCKSTEP_SIGNALS);
-    }
-    let mut map = runtime::io_map::IoMap::load(&args.map, &required)
+    let mut map = runtime::io_map::IoMap::load(&args.map, required_signals(clock.steps()))
         .map_err(|errors| anyhow::anyhow!("{errors}"))?;
     if let Some(addr) = args.device {
         map.set_device_addr(addr);
     }
     let plant = PlantConstants::default();
-    if args.retain.is_some() && args.controller != "learner" {
+    if args.retain.is_some() && args.controller != ControllerKind::Learner {
         bail!(
             "--retain: only the learner controller has weights to retain, not {}",
             args.controller
@@ -141,11 +137,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let report = match &args.retain {
         Some(file) => run_retained(&map, &plant, &args, file, &mut transport, config, &stop)?,
         None => {
-            let controller = if args.controller == "learner" {
-                Box::new(learner(&plant, args.seed)?) as Box<dyn Controller + Send>
-            } else {
-                controller_by_name(&args.controller, &plant)?
-            };
+            let controller = args.controller.build(&plant, args.seed)?;
             runtime::scan::run(&map, controller, &mut transport, config, &stop)?
         }
     };
@@ -157,17 +149,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         write_json_atomically(path, &report)?;
         eprintln!("report written to {}", path.display());
     }
+    if !report.safe_state.is_confirmed() {
+        bail!(
+            "safe state NOT confirmed — the device's watchdog must act ({})",
+            report.safe_state
+        );
+    }
     Ok(())
-}
-
-fn learner(plant: &PlantConstants, seed: u64) -> anyhow::Result<Learned> {
-    Ok(Learned::new(
-        LearnedConfig {
-            ranges: SignalRanges::of(plant),
-            ..LearnedConfig::default()
-        },
-        seed,
-    )?)
 }
 
 /// The learner with its retain file: loaded first, saved in the background while it runs
@@ -182,7 +170,7 @@ fn run_retained(
     stop: &AtomicBool,
 ) -> anyhow::Result<RunReport> {
     let (retained, loaded) =
-        RetainedLearner::open(learner(plant, args.seed)?, file, args.retain_every)?;
+        RetainedLearner::open(default_learner(plant, args.seed)?, file, args.retain_every)?;
     match loaded {
         Some(n) => eprintln!("retain: {} loaded ({n} episodes learned)", file.display()),
         None => eprintln!(
@@ -221,8 +209,12 @@ pub fn print_summary(r: &RunReport) {
         r.exec_us.max
     );
     println!(
-        "  requests/scan {:.2}, comm-lost cycles {}, reconnects {}, interlock trips {}",
-        r.requests_per_cycle, r.comm_lost_cycles, r.reconnects, r.interlock_trips_total
+        "  requests/scan {:.2}, comm-lost cycles {}, reconnects {}, interlock trips {}, safe state {}",
+        r.requests_per_cycle,
+        r.comm_lost_cycles,
+        r.reconnects,
+        r.interlock_trips_total,
+        r.safe_state
     );
     println!(
         "  energy {:.3} kJ (supply stations), {:.3} kJ (device total); delivered {:.3} L, spilled {:.3} L, shortfall {:.3} L",

@@ -4,8 +4,8 @@
 //!
 //! Phases:
 //! 1. **lockstep over TCP**, one fresh simulator process per controller (same seed, same
-//!    initial plant): `paper-baseline`, `rule`, and `learner` whenever the runtime registers
-//!    it ([`runtime::control::CONTROLLER_NAMES`]), which learns on-line inside the scan. The
+//!    initial plant): `paper-baseline`, `rule` and `learner`
+//!    ([`runtime::control::ControllerKind::ALL`]), which learns on-line inside the scan. The
 //!    scan runs on [`Clock::Virtual`]: each scan writes the device's step register and then
 //!    reads, as fast as the two processes can exchange, reproducible from the seed. This is
 //!    [`Scanner::run`]'s virtual-clock loop, driven here one scan at a time so the progress
@@ -14,10 +14,9 @@
 //!    seconds per wall second), the scan on [`Clock::Realtime`] with the runtime's measured
 //!    real-time settings ([`RtConfig::measured_best`]: SCHED_FIFO 80 on the last CPU), the
 //!    simulator pinned to CPU 0 at SCHED_FIFO 70 (it stands in for a device on its own
-//!    hardware); its lateness figures are those of a live loop. Its controller is a fresh one
-//!    of the last kind run (the learner, learning from scratch, when registered): the phase
-//!    is there for the loop's timing with the learner's computation inside the scan, not
-//!    for its energy figures.
+//!    hardware); its lateness figures are those of a live loop. Its controller is a fresh
+//!    learner, learning from scratch: the phase is there for the loop's timing with the
+//!    learner's computation inside the scan, not for its energy figures.
 //!
 //! The lockstep phase scans at the training cycle of `ecoscan train` (100 ms of plant time,
 //! ten 10 ms simulator steps per scan), so its learner is the one the README's Results
@@ -45,18 +44,15 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, anyhow, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use runtime::control::{CONTROLLER_NAMES, ControlConfig, PlantConstants, controller_by_name};
+use runtime::control::{ControlConfig, ControllerKind, PlantConstants};
 use runtime::episode::EpisodeRecord;
 use runtime::io_map::{IoMap, SignalId};
-use runtime::scan::{Clock, LOCKSTEP_SIGNALS, REQUIRED_SIGNALS, RunReport, ScanConfig, Scanner};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, RunReport, ScanConfig, Scanner};
 use runtime::timing::{self, RtConfig, RtReport};
 use runtime::transport::{ModbusTcp, TcpConfig};
 use serde::Serialize;
 
-/// The learner's name in the runtime's registry.
-const LEARNER: &str = "learner";
-/// The baselines, always run.
-const BASELINES: [&str; 2] = ["paper-baseline", "rule"];
 /// Episode length (s of plant time), the paper's 15 s (section 5.4).
 const EPISODE_S: f64 = 15.0;
 /// Scan period (s of plant time).
@@ -424,10 +420,11 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     if !(args.realtime_s.is_finite() && args.realtime_s >= 0.0) {
         bail!("--realtime-s {}: must be 0 or more", args.realtime_s);
     }
-    let mut required = REQUIRED_SIGNALS.to_vec();
-    let map_realtime = IoMap::load(&args.map, &required).map_err(|errors| anyhow!("{errors}"))?;
-    required.extend_from_slice(LOCKSTEP_SIGNALS);
-    let map_lockstep = IoMap::load(&args.map, &required).map_err(|errors| anyhow!("{errors}"))?;
+    let load = |stepping| {
+        IoMap::load(&args.map, required_signals(stepping)).map_err(|errors| anyhow!("{errors}"))
+    };
+    let map_realtime = load(false)?;
+    let map_lockstep = load(true)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
 
@@ -435,14 +432,10 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let registry: Registry = Arc::new(Mutex::new(Vec::new()));
     watch_signals(Arc::clone(&stop), Arc::clone(&registry));
 
-    let mut controllers: Vec<(&str, u32)> = BASELINES
-        .iter()
-        .map(|&n| (n, args.baseline_episodes))
-        .collect();
-    let learner = CONTROLLER_NAMES.contains(&LEARNER);
-    if learner {
-        controllers.push((LEARNER, args.episodes));
-    }
+    let controllers = ControllerKind::ALL.map(|k| match k {
+        ControllerKind::Learner => (k, args.episodes),
+        ControllerKind::PaperBaseline | ControllerKind::Rule => (k, args.baseline_episodes),
+    });
     eprintln!(
         "ecoscan demo: plant simulator over Modbus TCP (loopback), scan {} ms, episodes of {} s; \
          controllers: {}",
@@ -454,25 +447,17 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    if !learner {
-        eprintln!(
-            "note: no `learner` controller is registered in this build (known: {}); \
-             running the baselines only",
-            CONTROLLER_NAMES.join(", ")
-        );
-    }
 
     let mut runs = Vec::new();
-    for &(name, episodes) in &controllers {
-        let run = lockstep_phase(&args, &map_lockstep, name, episodes, &stop, &registry)?;
+    for &(kind, episodes) in &controllers {
+        let run = lockstep_phase(&args, &map_lockstep, kind, episodes, &stop, &registry)?;
         runs.push(run);
     }
     let realtime = if args.realtime_s > 0.0 {
-        let name = if learner { LEARNER } else { "rule" };
         Some(realtime_phase(
             &args,
             &map_realtime,
-            name,
+            ControllerKind::Learner,
             &stop,
             &registry,
         )?)
@@ -511,12 +496,13 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
 fn lockstep_phase(
     args: &DemoArgs,
     map: &IoMap,
-    name: &str,
+    kind: ControllerKind,
     episodes: u32,
     stop: &AtomicBool,
     registry: &Registry,
 ) -> anyhow::Result<ControllerRun> {
     let started = Instant::now();
+    let name = kind.name();
     let sim = SimChild::spawn(
         &[
             "--clock".into(),
@@ -541,7 +527,7 @@ fn lockstep_phase(
     tcp.timeout = tcp.timeout.max(Duration::from_secs(1));
     let mut transport = ModbusTcp::new(tcp).context("cannot start the Modbus TCP client")?;
     let plant = PlantConstants::default();
-    let controller = controller_by_name(name, &plant)?;
+    let controller = kind.build(&plant, 0)?;
     let config = ScanConfig {
         plant_cycle_s: LOCKSTEP_CYCLE_S,
         clock: Clock::Virtual,
@@ -566,8 +552,11 @@ fn lockstep_phase(
     let mut lost_in_a_row = 0u32;
     while scanner.scans() < total_scans {
         if stop.load(Ordering::Relaxed) {
-            let _ = scanner.write_safe_state(&mut transport, timing::now_ns());
+            let safe = scanner.write_safe_state(&mut transport, timing::now_ns());
             bar.abandon();
+            if let Err(e) = safe {
+                bail!("interrupted during {name}; safe state NOT confirmed: {e}");
+            }
             bail!("interrupted during {name}");
         }
         let outcome = scanner.scan(&mut transport, timing::now_ns());
@@ -599,7 +588,9 @@ fn lockstep_phase(
             ));
         }
     }
-    let _ = scanner.write_safe_state(&mut transport, timing::now_ns());
+    if let Err(e) = scanner.write_safe_state(&mut transport, timing::now_ns()) {
+        eprintln!("{name}: safe state NOT confirmed by the simulator: {e}");
+    }
     let report = scanner.report(&transport, RtReport::default());
     bar.finish();
     drop(sim);
@@ -615,10 +606,11 @@ fn lockstep_phase(
 fn realtime_phase(
     args: &DemoArgs,
     map: &IoMap,
-    name: &str,
+    kind: ControllerKind,
     stop: &Arc<AtomicBool>,
     registry: &Registry,
 ) -> anyhow::Result<RunReport> {
+    let name = kind.name();
     let sim = SimChild::spawn(
         &[
             "--clock".into(),
@@ -643,7 +635,7 @@ fn realtime_phase(
     let mut map = map.clone();
     map.set_device_addr(sim.addr());
     let plant = PlantConstants::default();
-    let controller = controller_by_name(name, &plant)?;
+    let controller = kind.build(&plant, 0)?;
     let plant_s = args.realtime_s * args.speed;
     let config = ScanConfig {
         plant_cycle_s: CYCLE_S,
@@ -687,9 +679,15 @@ fn realtime_phase(
     drop(sim);
     if stop.load(Ordering::Relaxed) {
         bar.abandon();
-        bail!("interrupted during the realtime phase");
+        bail!(
+            "interrupted during the realtime phase (safe state {})",
+            report.safe_state
+        );
     }
     bar.finish();
+    if !report.safe_state.is_confirmed() {
+        eprintln!("realtime: safe state {}", report.safe_state);
+    }
     Ok(report)
 }
 

@@ -13,18 +13,18 @@ use common::{SimProcess, io_map_path};
 use ecoscan::cosim::InProcess;
 use plant_sim::device::{ClockMode, Device, DeviceConfig};
 use plant_sim::scenario::Scenario;
-use runtime::control::{PlantConstants, controller_by_name};
+use runtime::control::{ControllerKind, PlantConstants};
 use runtime::io_map::IoMap;
-use runtime::scan::{Clock, LOCKSTEP_SIGNALS, REQUIRED_SIGNALS, RunReport, ScanConfig};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, RunReport, ScanConfig};
 use runtime::transport::{ModbusTcp, TcpConfig, Transport};
 
 const EPISODES: u32 = 3;
 const DEMAND_L_PER_S: f64 = 0.1;
 
 fn load_map() -> IoMap {
-    let mut required = REQUIRED_SIGNALS.to_vec();
-    required.extend_from_slice(LOCKSTEP_SIGNALS);
-    IoMap::load(io_map_path(), &required).expect("the repository's io_map.toml is valid")
+    IoMap::load(io_map_path(), required_signals(true))
+        .expect("the repository's io_map.toml is valid")
 }
 
 fn config() -> ScanConfig {
@@ -38,7 +38,8 @@ fn config() -> ScanConfig {
 }
 
 fn run_with(controller: &str, transport: &mut dyn Transport, map: &IoMap) -> RunReport {
-    let controller = controller_by_name(controller, &PlantConstants::default()).expect("known");
+    let kind: ControllerKind = controller.parse().expect("known");
+    let controller = kind.build(&PlantConstants::default(), 0).expect("builds");
     runtime::scan::run(
         map,
         controller,

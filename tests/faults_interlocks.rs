@@ -15,7 +15,8 @@ use plant_sim::device::{ClockMode, Device, DeviceConfig};
 use plant_sim::scenario::Scenario;
 use runtime::control::{Action, Controller, InterlockId, PeriodOutcome, ProcessInputs};
 use runtime::io_map::IoMap;
-use runtime::scan::{Clock, LOCKSTEP_SIGNALS, REQUIRED_SIGNALS, RunReport, ScanConfig};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, RunReport, ScanConfig};
 
 /// SplitMix64: a few lines, deterministic, good enough to pick actions.
 struct SplitMix(u64);
@@ -66,10 +67,8 @@ impl Controller for RandomActions {
 }
 
 fn map() -> IoMap {
-    let mut required = REQUIRED_SIGNALS.to_vec();
-    required.extend_from_slice(LOCKSTEP_SIGNALS);
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("io_map.toml");
-    IoMap::load(path, &required).expect("the repository's io_map.toml is valid")
+    IoMap::load(path, required_signals(true)).expect("the repository's io_map.toml is valid")
 }
 
 /// `scans` scans of 10 ms; returns the report and the plant's exact spill (L).

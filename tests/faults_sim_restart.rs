@@ -24,7 +24,8 @@ use runtime::control::{
     Action, Commands, Controller, PeriodOutcome, PlantConstants, ProcessInputs, Rule, RuleConfig,
 };
 use runtime::io_map::IoMap;
-use runtime::scan::{Clock, LOCKSTEP_SIGNALS, REQUIRED_SIGNALS, ScanConfig, Scanner};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, ScanConfig, Scanner};
 use runtime::transport::{ModbusTcp, TcpConfig, Transport};
 
 const CYCLE_NS: u64 = 10_000_000;
@@ -75,9 +76,7 @@ fn kill_and_restart(restarts: u32, seed: u64) {
     let mut rng = seed;
     let mut sim = SimProcess::lockstep(&[]);
     let bind = format!("127.0.0.1:{}", sim.addr.port());
-    let mut required = REQUIRED_SIGNALS.to_vec();
-    required.extend_from_slice(LOCKSTEP_SIGNALS);
-    let mut map = IoMap::load(io_map_path(), &required).expect("repository map");
+    let mut map = IoMap::load(io_map_path(), required_signals(true)).expect("repository map");
     map.set_device_addr(sim.addr);
     let config = ScanConfig {
         clock: Clock::Lockstep { speed: 1.0 },

@@ -23,9 +23,10 @@ mod common;
 use std::sync::atomic::AtomicBool;
 
 use common::{SimProcess, io_map_path};
-use runtime::control::{ControlConfig, PlantConstants, controller_by_name};
+use runtime::control::{ControlConfig, ControllerKind, InterlockId, PlantConstants};
 use runtime::io_map::IoMap;
-use runtime::scan::{Clock, REQUIRED_SIGNALS, RunReport, ScanConfig};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, RunReport, ScanConfig};
 use runtime::timing::RtConfig;
 use runtime::transport::{ModbusTcp, TcpConfig};
 
@@ -49,10 +50,10 @@ fn sim_on_cpu0() -> SimProcess {
 
 fn scan_against_sim(cycle_s: f64, duration_s: f64) -> RunReport {
     let sim = sim_on_cpu0();
-    let mut map = IoMap::load(io_map_path(), REQUIRED_SIGNALS).expect("valid io_map.toml");
+    let mut map = IoMap::load(io_map_path(), required_signals(false)).expect("valid io_map.toml");
     map.set_device_addr(sim.addr);
     let plant = PlantConstants::default();
-    let controller = controller_by_name("rule", &plant).expect("known controller");
+    let controller = ControllerKind::Rule.build(&plant, 0).expect("builds");
     let config = ScanConfig {
         plant_cycle_s: cycle_s,
         clock: Clock::Realtime { speed: 1.0 },
@@ -89,7 +90,7 @@ fn scan_against_sim(cycle_s: f64, duration_s: f64) -> RunReport {
         report.overruns,
         report.comm_lost_cycles,
         report.reconnects,
-        report.interlock_trips.device_watchdog_tripped,
+        report.interlock_trips[InterlockId::DeviceWatchdogTripped],
         report.requests_per_cycle,
         l.p50,
         l.p99,
@@ -110,7 +111,7 @@ fn scan_against_sim(cycle_s: f64, duration_s: f64) -> RunReport {
 /// machine), and after a comm loss long enough; otherwise a trip means the scan stopped
 /// writing its heartbeat for 500 ms, which must not happen.
 fn watchdog_trips_only_at_start_or_after_comm_loss(r: &RunReport) {
-    let trips = r.interlock_trips.device_watchdog_tripped;
+    let trips = r.interlock_trips[InterlockId::DeviceWatchdogTripped];
     assert!(
         trips <= 1 + r.reconnects,
         "{trips} watchdog trips with {} reconnects",

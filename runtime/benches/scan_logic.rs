@@ -10,7 +10,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use runtime::control::{ControlConfig, ControlProgram, PaperBaseline, ProcessInputs, Rule, Signal};
 use runtime::episode::{Counter, MeterCounters};
 use runtime::io_map::IoMap;
-use runtime::scan::{Clock, REQUIRED_SIGNALS, ScanConfig, Scanner};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, ScanConfig, Scanner};
 use runtime::timing;
 use runtime::transport::MemoryBank;
 
@@ -69,7 +70,7 @@ fn control_program(c: &mut Criterion) {
 
 fn whole_scan_in_memory(c: &mut Criterion) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
-    let map = match IoMap::load(&path, REQUIRED_SIGNALS) {
+    let map = match IoMap::load(&path, required_signals(false)) {
         Ok(m) => m,
         Err(e) => panic!("{e}"),
     };

@@ -1,4 +1,5 @@
-//! Episode accounting in plant time, from the device's own meters, and the reward of eq. 35.
+//! The run's accounting in plant time, from the device's own meters: the run's totals,
+//! episodes, and the reward of eq. 35 ([`eq35`], the one place it is computed).
 //!
 //! The device counts energy per actuator (electrical, and instrument air as an electrical
 //! equivalent, eq. 31–34) and volumes delivered, spilled, short and supplied, as unsigned
@@ -16,6 +17,10 @@
 //! conveyor, vacuum pumps 1 and 2, electrical plus air as counted by the device), and `p` the
 //! overflow (spilled volume, L). A shortfall weight (default 0) can be added.
 //!
+//! The run's totals ([`EpisodeAccount::run`]) add up the meters' increase scan by scan, from
+//! each good reading to the next, so they span a comm loss and a device restart (a reset
+//! counter counts from zero, see [`Counter::since`]) and include the unfinished episode.
+//!
 //! Guarantees: no allocation, no clock, no panic. An episode whose meters were not good at
 //! both ends, or with a non-good input scan, is marked `good: false` (its numbers are what the
 //! counters said, which may be incomplete).
@@ -23,7 +28,7 @@
 use serde::{Deserialize, Serialize};
 
 /// One wrapping device counter: raw counts and the io_map scale (engineering unit per count).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Counter {
     /// Raw counter value.
     pub raw: u32,
@@ -44,38 +49,7 @@ impl Counter {
     }
 }
 
-/// The device's energy (J) and volume (L) counters, as read in one scan.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct MeterCounters {
-    /// Belt conveyor electrical energy.
-    pub energy_belt_conveyor: Counter,
-    /// Vibration conveyor electrical energy.
-    pub energy_vibration_conveyor: Counter,
-    /// Vacuum pump 1 electrical energy.
-    pub energy_vacuum_pump_1: Counter,
-    /// Vacuum pump 2 electrical energy.
-    pub energy_vacuum_pump_2: Counter,
-    /// Rotary feeder electrical energy.
-    pub energy_rotary_feeder: Counter,
-    /// Vibration conveyor instrument air (electrical equivalent).
-    pub air_energy_vibration_conveyor: Counter,
-    /// Vacuum pump 1 instrument air (electrical equivalent).
-    pub air_energy_vacuum_pump_1: Counter,
-    /// Vacuum pump 2 instrument air (electrical equivalent).
-    pub air_energy_vacuum_pump_2: Counter,
-    /// Total counted energy (electrical, plus air when the device counts it).
-    pub energy_total: Counter,
-    /// Volume delivered by the rotary feeder.
-    pub volume_delivered: Counter,
-    /// Volume spilled, all elements.
-    pub volume_spilled: Counter,
-    /// Demand shortfall.
-    pub volume_shortfall: Counter,
-    /// Volume supplied into buffer 1.
-    pub volume_supplied: Counter,
-    /// The device counts instrument air in its total (status word, bit 2).
-    pub air_counted: bool,
-}
+pub use crate::process::MeterCounters;
 
 impl MeterCounters {
     /// The meters' increase since `earlier`.
@@ -173,6 +147,19 @@ pub struct Meters {
     pub supplied_l: f64,
 }
 
+impl Meters {
+    /// Add the increase `d` of a later interval.
+    fn add(&mut self, d: &Meters) {
+        self.energy_kj.add(&d.energy_kj);
+        self.energy_total_kj += d.energy_total_kj;
+        self.air_counted = d.air_counted;
+        self.delivered_l += d.delivered_l;
+        self.spilled_l += d.spilled_l;
+        self.shortfall_l += d.shortfall_l;
+        self.supplied_l += d.supplied_l;
+    }
+}
+
 /// Weights of the reward of eq. 35.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -201,13 +188,35 @@ impl Default for RewardWeights {
 }
 
 impl RewardWeights {
-    /// Reward of eq. 35 over the interval `m`.
+    /// Reward of eq. 35 over the interval `m` ([`eq35`] with `m` the litres delivered), less
+    /// the shortfall term.
     pub fn reward(&self, m: &Meters) -> f64 {
-        self.per_litre_delivered * m.delivered_l
-            - self.per_kj * m.energy_kj.supply_kj()
-            - self.per_litre_spilled * m.spilled_l
+        let w = Eq35Weights {
+            w_m: self.per_litre_delivered,
+            w_e: self.per_kj,
+            w_p: self.per_litre_spilled,
+        };
+        eq35(w, m.delivered_l, m.energy_kj.supply_kj(), m.spilled_l)
             - self.per_litre_short * m.shortfall_l
     }
+}
+
+/// The weights of eq. 35's three terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eq35Weights {
+    /// `w_m`: per litre of mass flow `m`.
+    pub w_m: f64,
+    /// `w_e`: per kJ of supply-station energy `Σ e`.
+    pub w_e: f64,
+    /// `w_p`: per litre of overflow `p`.
+    pub w_p: f64,
+}
+
+/// The reward of eq. 35, `r = w_m · m − w_e · Σ e − w_p · p`, for `m_litres` of mass flow,
+/// `e_kj` of supply-station energy and `p_litres` of overflow (evaluated in that order, so
+/// every caller gets the same bits).
+pub fn eq35(weights: Eq35Weights, m_litres: f64, e_kj: f64, p_litres: f64) -> f64 {
+    weights.w_m * m_litres - weights.w_e * e_kj - weights.w_p * p_litres
 }
 
 /// One finished episode.
@@ -237,30 +246,19 @@ pub struct EpisodeRecord {
     pub good: bool,
 }
 
-/// Running totals over all episodes.
+/// Counts over the finished episodes.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct EpisodeTotals {
     /// Finished episodes.
     pub episodes: u64,
     /// Of which good.
     pub good_episodes: u64,
-    /// Energy per actuator (kJ).
-    pub energy_by_actuator_kj: ActuatorEnergy,
-    /// Supply-station energy (kJ).
-    pub energy_kj: f64,
-    /// Total counted energy (kJ).
-    pub energy_total_kj: f64,
-    /// Volume delivered (L).
-    pub volume_l: f64,
-    /// Volume spilled (L).
-    pub spill_l: f64,
-    /// Demand shortfall (L).
-    pub shortfall_l: f64,
     /// Sum of episode rewards.
     pub reward: f64,
 }
 
-/// Cuts plant time into episodes and accounts each from the meters.
+/// The run's account: its totals from the meters, and plant time cut into episodes, each
+/// accounted from the meters at its ends.
 #[derive(Debug, Clone)]
 pub struct EpisodeAccount {
     episode_s: f64,
@@ -270,6 +268,8 @@ pub struct EpisodeAccount {
     start_meters: Option<MeterCounters>,
     all_good: bool,
     totals: EpisodeTotals,
+    last_meters: Option<MeterCounters>,
+    run: Meters,
 }
 
 impl EpisodeAccount {
@@ -287,10 +287,13 @@ impl EpisodeAccount {
             start_meters: None,
             all_good: true,
             totals: EpisodeTotals::default(),
+            last_meters: None,
+            run: Meters::default(),
         }
     }
 
-    /// Account one scan at plant time `now_s`; returns the record of an episode that ended.
+    /// Account one scan at plant time `now_s` (`meters`: the scan's readings if good);
+    /// returns the record of an episode that ended.
     ///
     /// An episode ends at the first scan at or after its start + `episode_s` (1 µs rounding
     /// allowance); that scan's meters close it and open the next.
@@ -300,6 +303,12 @@ impl EpisodeAccount {
         meters: Option<&MeterCounters>,
         inputs_good: bool,
     ) -> Option<EpisodeRecord> {
+        if let Some(now) = meters {
+            if let Some(last) = &self.last_meters {
+                self.run.add(&now.since(last));
+            }
+            self.last_meters = Some(*now);
+        }
         let Some(start_s) = self.start_s else {
             self.open(now_s, meters);
             self.all_good &= inputs_good;
@@ -331,12 +340,6 @@ impl EpisodeAccount {
         let t = &mut self.totals;
         t.episodes += 1;
         t.good_episodes += u64::from(good);
-        t.energy_by_actuator_kj.add(&m.energy_kj);
-        t.energy_kj += record.energy_kj;
-        t.energy_total_kj += record.energy_total_kj;
-        t.volume_l += record.volume_l;
-        t.spill_l += record.spill_l;
-        t.shortfall_l += record.shortfall_l;
         t.reward += record.reward;
         self.index += 1;
         self.open(now_s, meters);
@@ -350,9 +353,15 @@ impl EpisodeAccount {
         self.all_good = true;
     }
 
-    /// Totals over the finished episodes.
+    /// Counts over the finished episodes.
     pub fn totals(&self) -> &EpisodeTotals {
         &self.totals
+    }
+
+    /// The meters' increase over the run so far, scan by scan from each good reading to the
+    /// next (`air_counted`: as last read).
+    pub fn run(&self) -> &Meters {
+        &self.run
     }
 
     /// Episode length (s).
@@ -483,7 +492,9 @@ mod tests {
         );
         assert_eq!(acc.totals().episodes, 3);
         assert_eq!(acc.totals().good_episodes, 2);
-        assert!((acc.totals().volume_l - 4.5).abs() < 1e-9);
+        assert!((acc.totals().reward - 45.0).abs() < 1e-9);
+        // The run's total counts every scan, the unfinished episode's too: 4600 mL.
+        assert!((acc.run().delivered_l - 4.6).abs() < 1e-9);
         // Missing meters at the end of an episode: not good.
         let mut acc = EpisodeAccount::new(1.0, RewardWeights::default());
         let m = meters(0, 0, 0, [0, 0, 0], false);

@@ -1,6 +1,6 @@
 //! The I/O image: every signal as a tag with value, quality and the time it was read.
 //!
-//! "OPC-like" (DESIGN.md, "One scan"): a [`Tag`] holds the engineering value (raw × scale +
+//! "OPC-like" (as an OPC UA data value: value, status, timestamp): a [`Tag`] holds the engineering value (raw × scale +
 //! offset; 0/1 for bits), the raw integer (for counters that wrap modulo 2^32: take
 //! differences of `raw` with `wrapping_sub`), a [`Quality`] and `time_ns`, the caller's plant
 //! or wall time of the exchange that produced it. The image never reads a clock.

@@ -8,6 +8,7 @@ pub mod image;
 pub mod io_map;
 pub mod os;
 pub mod plan;
+pub mod process;
 pub mod retain;
 pub mod scan;
 pub mod stats;

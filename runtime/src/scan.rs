@@ -1,6 +1,8 @@
-//! The scan loop (DESIGN.md "One scan"): wait for the absolute deadline, read the inputs,
-//! decode them, run the control program, let the interlocks have the last word, write the
-//! outputs and the heartbeat, record the cycle's statistics.
+//! The scan loop, in the order of a PLC's cyclic task: 1. wait for the absolute deadline,
+//! 2. read the inputs, 3. decode them into the process inputs ([`crate::process`]), 4. run
+//! the control program, 5. let the interlocks have the last word, 6. write the outputs and
+//! the heartbeat, 7. record the cycle's statistics and account the meters
+//! ([`crate::episode`]).
 //!
 //! [`Scanner::scan`] is one scan without waiting (steps 2–7); [`Scanner::run`] is the loop
 //! with its [`Clock`]:
@@ -17,11 +19,16 @@
 //! The control program's plant time is `cycle × plant_cycle_s`, where `cycle` counts scans
 //! (plus missed deadlines in realtime): deterministic, and independent of the wall clock.
 //!
-//! Comm loss: a failed read marks the tags Stale, then CommLost (see [`crate::image`]); the
-//! interlocks then force every output off (their inputs are not good), the loop keeps its
-//! cadence, the transport reconnects in the background with capped backoff, a decision period
-//! with a non-good scan is reported to the controller as not good (no learning from it), and
-//! the cycle is counted in `comm_lost_cycles`.
+//! Comm loss: a failed read marks the tags Stale, then CommLost (see [`crate::image`]), and
+//! the scan distrusts every input ([`ProcessInputs::distrust`]); the interlocks then force
+//! every output off (their inputs are not good), the loop keeps its cadence, the transport
+//! reconnects in the background with capped backoff, a decision period with a non-good scan
+//! is reported to the controller as not good (no learning from it), and the cycle is counted
+//! in `comm_lost_cycles`.
+//!
+//! End of a run: every output is commanded off and written once; whether the device
+//! confirmed that write is [`RunReport::safe_state`]. When it did not, the actuators are
+//! where the last confirmed write left them until the device's own watchdog acts.
 //!
 //! Allocation: everything is allocated in [`Scanner::new`] (the episode log up to a fixed
 //! capacity); a scan allocates nothing. The wall clock is read only for statistics, never for
@@ -32,59 +39,15 @@ use core::time::Duration;
 
 use serde::Serialize;
 
-use crate::control::{
-    Commands, ControlConfig, ControlProgram, Controller, InterlockTrips, ProcessInputs, Signal,
-};
-use crate::episode::{ActuatorEnergy, Counter, EpisodeAccount, EpisodeRecord, MeterCounters};
-use crate::image::{Image, Tag};
-use crate::io_map::{IoMap, Required, SignalId};
+use crate::control::{Commands, ControlConfig, ControlProgram, Controller, InterlockTrips};
+use crate::episode::{ActuatorEnergy, EpisodeAccount, EpisodeRecord};
+use crate::image::{Image, OutputError};
+use crate::io_map::{IoMap, SignalId};
 use crate::plan::PlanError;
+use crate::process::{BindError, Binding, NumberOutput};
 use crate::stats::{CycleStats, Percentiles};
 use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
 use crate::transport::{Transport, TransportError};
-
-/// The signals the control program cannot run without (pass to [`IoMap::load`]).
-pub const REQUIRED_SIGNALS: &[Required<'static>] = &[
-    Required::bit_in("buffer_1_empty"),
-    Required::bit_in("buffer_1_full"),
-    Required::bit_in("buffer_2_empty"),
-    Required::bit_in("buffer_2_full"),
-    Required::bit_in("buffer_3_empty"),
-    Required::bit_in("buffer_3_full"),
-    Required::bit_in("mini_hopper_1_overflow"),
-    Required::bit_in("mini_hopper_2_overflow"),
-    Required::number_in("mini_hopper_1_level"),
-    Required::number_in("mini_hopper_2_level"),
-    Required::number_in("buffer_1_level"),
-    Required::number_in("buffer_2_level"),
-    Required::number_in("buffer_3_weight"),
-    Required::number_in("energy_belt_conveyor"),
-    Required::number_in("energy_vibration_conveyor"),
-    Required::number_in("energy_vacuum_pump_1"),
-    Required::number_in("energy_vacuum_pump_2"),
-    Required::number_in("energy_rotary_feeder"),
-    Required::number_in("air_energy_vibration_conveyor"),
-    Required::number_in("air_energy_vacuum_pump_1"),
-    Required::number_in("air_energy_vacuum_pump_2"),
-    Required::number_in("energy_total"),
-    Required::number_in("volume_delivered"),
-    Required::number_in("volume_spilled"),
-    Required::number_in("volume_shortfall"),
-    Required::number_in("volume_supplied"),
-    Required::bit_out("vacuum_pump_1_on"),
-    Required::bit_out("vibration_conveyor_on"),
-    Required::bit_out("vacuum_pump_2_on"),
-    Required::number_out("belt_conveyor_speed_setpoint"),
-    Required::number_out("heartbeat"),
-];
-
-/// The signal a lockstep or virtual clock needs in addition.
-pub const LOCKSTEP_SIGNALS: &[Required<'static>] = &[Required::number_out("step")];
-
-/// Optional signals: `watchdog_tripped` (bit) and `status` (bit 2: the device counts
-/// instrument air in its total energy). Absent, the watchdog reads "not tripped" and air is
-/// taken as not counted.
-pub const OPTIONAL_SIGNALS: &[&str] = &["watchdog_tripped", "status"];
 
 /// How scan time relates to plant time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -114,7 +77,9 @@ impl Clock {
         }
     }
 
-    fn steps(&self) -> bool {
+    /// Whether the clock steps the device (lockstep, virtual): then the map needs the
+    /// lockstep signals too ([`crate::process::required_signals`]).
+    pub const fn steps(&self) -> bool {
         !matches!(self, Clock::Realtime { .. })
     }
 }
@@ -165,14 +130,9 @@ impl Default for ScanConfig {
 /// Why a scanner could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScanError {
-    /// The map lacks a signal the control program needs.
-    #[error("{file}: signal \"{name}\" is required by the control program but not in the map")]
-    MissingSignal {
-        /// The map's file.
-        file: String,
-        /// The signal's name.
-        name: &'static str,
-    },
+    /// The map lacks a signal the control program needs, or has it with another kind.
+    #[error(transparent)]
+    Signals(#[from] BindError),
     /// The request plan could not be built.
     #[error("{file}: {source}")]
     Plan {
@@ -184,200 +144,6 @@ pub enum ScanError {
     /// A configuration value is unusable.
     #[error("scan configuration: {0}")]
     Config(String),
-}
-
-/// Signal ids resolved once at construction.
-#[derive(Debug, Clone, Copy)]
-struct Ids {
-    buffer_1_empty: SignalId,
-    buffer_1_full: SignalId,
-    buffer_2_empty: SignalId,
-    buffer_2_full: SignalId,
-    buffer_3_empty: SignalId,
-    buffer_3_full: SignalId,
-    mini_hopper_1_overflow: SignalId,
-    mini_hopper_2_overflow: SignalId,
-    mini_hopper_1_level: SignalId,
-    mini_hopper_2_level: SignalId,
-    buffer_1_level: SignalId,
-    buffer_2_level: SignalId,
-    buffer_3_weight: SignalId,
-    watchdog_tripped: Option<SignalId>,
-    status: Option<SignalId>,
-    counters: [(SignalId, f64); 13],
-    vacuum_pump_1_on: SignalId,
-    vibration_conveyor_on: SignalId,
-    vacuum_pump_2_on: SignalId,
-    belt_conveyor_speed_setpoint: SignalId,
-    heartbeat: SignalId,
-    step: Option<SignalId>,
-}
-
-const COUNTER_NAMES: [&str; 13] = [
-    "energy_belt_conveyor",
-    "energy_vibration_conveyor",
-    "energy_vacuum_pump_1",
-    "energy_vacuum_pump_2",
-    "energy_rotary_feeder",
-    "air_energy_vibration_conveyor",
-    "air_energy_vacuum_pump_1",
-    "air_energy_vacuum_pump_2",
-    "energy_total",
-    "volume_delivered",
-    "volume_spilled",
-    "volume_shortfall",
-    "volume_supplied",
-];
-
-impl Ids {
-    fn resolve(map: &IoMap, lockstep: bool) -> Result<Ids, ScanError> {
-        let need = |name: &'static str| {
-            map.signal(name).ok_or_else(|| ScanError::MissingSignal {
-                file: map.file().to_owned(),
-                name,
-            })
-        };
-        let mut counters = [(need("energy_total")?, 0.0); 13];
-        for (slot, name) in counters.iter_mut().zip(COUNTER_NAMES) {
-            let id = need(name)?;
-            *slot = (id, map[id].scale);
-        }
-        Ok(Ids {
-            buffer_1_empty: need("buffer_1_empty")?,
-            buffer_1_full: need("buffer_1_full")?,
-            buffer_2_empty: need("buffer_2_empty")?,
-            buffer_2_full: need("buffer_2_full")?,
-            buffer_3_empty: need("buffer_3_empty")?,
-            buffer_3_full: need("buffer_3_full")?,
-            mini_hopper_1_overflow: need("mini_hopper_1_overflow")?,
-            mini_hopper_2_overflow: need("mini_hopper_2_overflow")?,
-            mini_hopper_1_level: need("mini_hopper_1_level")?,
-            mini_hopper_2_level: need("mini_hopper_2_level")?,
-            buffer_1_level: need("buffer_1_level")?,
-            buffer_2_level: need("buffer_2_level")?,
-            buffer_3_weight: need("buffer_3_weight")?,
-            watchdog_tripped: map.signal("watchdog_tripped"),
-            status: map.signal("status"),
-            counters,
-            vacuum_pump_1_on: need("vacuum_pump_1_on")?,
-            vibration_conveyor_on: need("vibration_conveyor_on")?,
-            vacuum_pump_2_on: need("vacuum_pump_2_on")?,
-            belt_conveyor_speed_setpoint: need("belt_conveyor_speed_setpoint")?,
-            heartbeat: need("heartbeat")?,
-            step: if lockstep { Some(need("step")?) } else { None },
-        })
-    }
-}
-
-fn tag_of(image: &Image, id: SignalId) -> Tag {
-    image.tag(id).copied().unwrap_or(Tag {
-        value: 0.0,
-        raw: 0,
-        quality: crate::image::Quality::CommLost,
-        time_ns: 0,
-    })
-}
-
-fn bit(image: &Image, id: SignalId) -> Signal<bool> {
-    let t = tag_of(image, id);
-    Signal {
-        value: t.raw != 0,
-        good: t.quality.is_good(),
-    }
-}
-
-fn number(image: &Image, id: SignalId) -> Signal<f64> {
-    let t = tag_of(image, id);
-    Signal {
-        value: t.value,
-        good: t.quality.is_good() && t.value.is_finite(),
-    }
-}
-
-/// Decode the process inputs from the image (no allocation).
-fn decode(image: &Image, ids: &Ids) -> ProcessInputs {
-    let mut good = true;
-    let mut c = [Counter::default(); 13];
-    for (slot, &(id, scale)) in c.iter_mut().zip(ids.counters.iter()) {
-        let t = tag_of(image, id);
-        good &= t.quality.is_good();
-        *slot = Counter { raw: t.raw, scale };
-    }
-    let (air_counted, status_good) = match ids.status {
-        Some(id) => {
-            let t = tag_of(image, id);
-            (t.raw & 0b100 != 0, t.quality.is_good())
-        }
-        None => (false, true),
-    };
-    let meters = MeterCounters {
-        energy_belt_conveyor: c[0],
-        energy_vibration_conveyor: c[1],
-        energy_vacuum_pump_1: c[2],
-        energy_vacuum_pump_2: c[3],
-        energy_rotary_feeder: c[4],
-        air_energy_vibration_conveyor: c[5],
-        air_energy_vacuum_pump_1: c[6],
-        air_energy_vacuum_pump_2: c[7],
-        energy_total: c[8],
-        volume_delivered: c[9],
-        volume_spilled: c[10],
-        volume_shortfall: c[11],
-        volume_supplied: c[12],
-        air_counted,
-    };
-    ProcessInputs {
-        buffer_1_empty: bit(image, ids.buffer_1_empty),
-        buffer_1_full: bit(image, ids.buffer_1_full),
-        buffer_2_empty: bit(image, ids.buffer_2_empty),
-        buffer_2_full: bit(image, ids.buffer_2_full),
-        buffer_3_empty: bit(image, ids.buffer_3_empty),
-        buffer_3_full: bit(image, ids.buffer_3_full),
-        mini_hopper_1_overflow: bit(image, ids.mini_hopper_1_overflow),
-        mini_hopper_2_overflow: bit(image, ids.mini_hopper_2_overflow),
-        mini_hopper_1_level_pct: number(image, ids.mini_hopper_1_level),
-        mini_hopper_2_level_pct: number(image, ids.mini_hopper_2_level),
-        buffer_1_level_pct: number(image, ids.buffer_1_level),
-        buffer_2_level_pct: number(image, ids.buffer_2_level),
-        buffer_3_weight_kg: number(image, ids.buffer_3_weight),
-        watchdog_tripped: match ids.watchdog_tripped {
-            Some(id) => bit(image, id),
-            None => Signal::good(false),
-        },
-        meters: Signal {
-            value: meters,
-            good: good && status_good,
-        },
-    }
-}
-
-/// A comm-lost scan trusts nothing it read (DESIGN.md "Reliability rules": on comm loss
-/// every output goes off), not even a request answered before the link failed: the
-/// interlocks then force every actuator off and the decision period is not good.
-fn distrust(inputs: &mut ProcessInputs) {
-    for bit in [
-        &mut inputs.buffer_1_empty,
-        &mut inputs.buffer_1_full,
-        &mut inputs.buffer_2_empty,
-        &mut inputs.buffer_2_full,
-        &mut inputs.buffer_3_empty,
-        &mut inputs.buffer_3_full,
-        &mut inputs.mini_hopper_1_overflow,
-        &mut inputs.mini_hopper_2_overflow,
-        &mut inputs.watchdog_tripped,
-    ] {
-        bit.good = false;
-    }
-    for number in [
-        &mut inputs.mini_hopper_1_level_pct,
-        &mut inputs.mini_hopper_2_level_pct,
-        &mut inputs.buffer_1_level_pct,
-        &mut inputs.buffer_2_level_pct,
-        &mut inputs.buffer_3_weight_kg,
-    ] {
-        number.good = false;
-    }
-    inputs.meters.good = false;
 }
 
 /// What one scan did.
@@ -401,26 +167,70 @@ struct RunCounters {
     scans: u64,
     requests: u64,
     comm_lost_cycles: u64,
-    failed_writes: u64,
+    unwritten_scans: u64,
     last_error: Option<TransportError>,
+}
+
+/// Why the safe state was not confirmed.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum SafeStateError {
+    /// The outputs could not be encoded into the image, so nothing was written.
+    #[error("the outputs could not be encoded: {0}")]
+    Encode(OutputError),
+    /// The device did not confirm the write.
+    #[error("{0}")]
+    Write(TransportError),
+}
+
+/// Whether the device confirmed the safe state written when the loop ended (every output
+/// off). In a report: `"not_written"`, `"confirmed"` or `{"not_confirmed": "<why>"}`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafeState {
+    /// Not written yet: the run has not ended.
+    #[default]
+    NotWritten,
+    /// Written and confirmed by the device (every write request answered).
+    Confirmed,
+    /// Written, but not confirmed: the device's own watchdog must bring it to its safe
+    /// state.
+    NotConfirmed(#[serde(serialize_with = "serialize_display")] SafeStateError),
+}
+
+impl SafeState {
+    /// The device confirmed the safe state.
+    pub fn is_confirmed(&self) -> bool {
+        matches!(self, SafeState::Confirmed)
+    }
+}
+
+impl core::fmt::Display for SafeState {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            SafeState::NotWritten => f.write_str("not written (the run has not ended)"),
+            SafeState::Confirmed => f.write_str("confirmed"),
+            SafeState::NotConfirmed(e) => write!(f, "NOT confirmed ({e})"),
+        }
+    }
+}
+
+fn serialize_display<S: serde::Serializer>(e: &SafeStateError, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(e)
 }
 
 /// The soft-PLC: image, control program, episode accounting and statistics of one map.
 #[derive(Debug)]
 pub struct Scanner<C> {
     image: Image,
-    ids: Ids,
+    binding: Binding,
+    /// The step register, written before each read by a clock that steps the device.
+    step: Option<NumberOutput>,
     program: ControlProgram<C>,
-    episodes: EpisodeAccount,
+    account: EpisodeAccount,
     episode_log: Vec<EpisodeRecord>,
     stats: CycleStats,
     counters: RunCounters,
-    run_energy: ActuatorEnergy,
-    run_energy_total_kj: f64,
-    run_volume_l: f64,
-    run_spill_l: f64,
-    run_shortfall_l: f64,
-    last_meters: Option<MeterCounters>,
+    safe_state: SafeState,
     heartbeat: u16,
     cycle: u64,
     steps_per_scan: u16,
@@ -456,13 +266,13 @@ impl<C: Controller> Scanner<C> {
         } else {
             0
         };
-        let ids = Ids::resolve(map, config.clock.steps())?;
+        let binding = Binding::bind(map, config.clock.steps())?;
         // `step` is never a cyclic output, whatever the clock: a realtime device refuses any
         // write that includes it (IllegalDataValue), which would refuse the heartbeat and the
-        // setpoint written in the same request. Only a lockstep scan writes it, on demand.
-        let step = ids.step.or_else(|| map.signal("step"));
-        let on_demand: &[SignalId] = match &step {
-            Some(id) => core::slice::from_ref(id),
+        // setpoint written in the same request. Only a stepping scan writes it, on demand.
+        let mapped_step = binding.outputs().step;
+        let on_demand: &[SignalId] = match &mapped_step {
+            Some(step) => &[step.id()],
             None => &[],
         };
         let image = Image::new(map, on_demand).map_err(|source| ScanError::Plan {
@@ -472,18 +282,14 @@ impl<C: Controller> Scanner<C> {
         let program = ControlProgram::new(controller, &config.control, config.plant_cycle_s);
         Ok(Scanner {
             image,
-            ids,
+            binding,
+            step: mapped_step.filter(|_| config.clock.steps()),
             program,
-            episodes: EpisodeAccount::new(config.episode_s, config.control.reward),
+            account: EpisodeAccount::new(config.episode_s, config.control.reward),
             episode_log: Vec::with_capacity(config.max_episode_records),
             stats: CycleStats::new(),
             counters: RunCounters::default(),
-            run_energy: ActuatorEnergy::default(),
-            run_energy_total_kj: 0.0,
-            run_volume_l: 0.0,
-            run_spill_l: 0.0,
-            run_shortfall_l: 0.0,
-            last_meters: None,
+            safe_state: SafeState::NotWritten,
             heartbeat: 0,
             cycle: 0,
             steps_per_scan,
@@ -494,15 +300,22 @@ impl<C: Controller> Scanner<C> {
     /// One scan at the current cycle (no waiting): lockstep step, read, decode, control
     /// program, interlocks, write outputs and heartbeat, statistics. `woke_ns` is the scan's
     /// start on CLOCK_MONOTONIC (for the execution-time statistics).
+    ///
+    /// Outputs that cannot be encoded are not written at all (nor is the step): the
+    /// heartbeat then stops and the device's watchdog acts; such scans are counted in
+    /// [`RunReport::unwritten_scans`]. Binding the map rules this out.
     pub fn scan<T: Transport + ?Sized>(&mut self, transport: &mut T, woke_ns: u64) -> ScanOutcome {
         let now_s = self.cycle as f64 * self.config.plant_cycle_s;
         // 2. (lockstep) advance the plant, then read the inputs.
-        if let Some(step) = self.ids.step {
-            let _ = self.image.set_value(step, f64::from(self.steps_per_scan));
-            self.counters.requests += 1;
-            if let Err(e) = self.image.write_on_demand(transport, step, woke_ns) {
-                self.counters.failed_writes += 1;
-                self.counters.last_error = Some(e);
+        if let Some(step) = self.step {
+            match step.set(&mut self.image, f64::from(self.steps_per_scan)) {
+                Ok(_) => {
+                    self.counters.requests += 1;
+                    if let Err(e) = self.image.write_on_demand(transport, step.id(), woke_ns) {
+                        self.counters.last_error = Some(e);
+                    }
+                }
+                Err(_) => self.counters.unwritten_scans += 1,
             }
         }
         let read = self.image.read_inputs(transport, woke_ns);
@@ -514,17 +327,17 @@ impl<C: Controller> Scanner<C> {
         }
         let t_read = timing::now_ns();
         // 3. decode, 4.–5. control program and interlocks.
-        let mut inputs = decode(&self.image, &self.ids);
+        let mut inputs = self.binding.decode(&self.image);
         if comm_lost {
-            distrust(&mut inputs);
+            inputs.distrust();
         }
         let inputs_good = inputs.all_good();
         let commands = self.program.scan(now_s, &inputs);
-        let meters = inputs.meters.get();
-        self.account(meters.as_ref());
-        let episode = self
-            .episodes
-            .scan(now_s, meters.as_ref(), inputs_good && !comm_lost);
+        let episode = self.account.scan(
+            now_s,
+            inputs.meters.get().as_ref(),
+            inputs_good && !comm_lost,
+        );
         if let Some(record) = episode {
             if self.episode_log.len() < self.episode_log.capacity() {
                 self.episode_log.push(record);
@@ -533,28 +346,14 @@ impl<C: Controller> Scanner<C> {
         }
         let t_logic = timing::now_ns();
         // 6. encode and write the outputs and the heartbeat.
-        self.heartbeat = self.heartbeat.wrapping_add(1);
-        let ids = self.ids;
-        let _ = self
-            .image
-            .set_bit(ids.vacuum_pump_1_on, commands.vacuum_pump_1_on);
-        let _ = self
-            .image
-            .set_bit(ids.vibration_conveyor_on, commands.vibration_conveyor_on);
-        let _ = self
-            .image
-            .set_bit(ids.vacuum_pump_2_on, commands.vacuum_pump_2_on);
-        let _ = self
-            .image
-            .set_value(ids.belt_conveyor_speed_setpoint, commands.belt_conveyor_rpm);
-        let _ = self
-            .image
-            .set_value(ids.heartbeat, f64::from(self.heartbeat));
-        let written = self.image.write_outputs(transport, woke_ns);
-        self.counters.requests += u64::from(written.requests);
-        if written.failed > 0 {
-            self.counters.failed_writes += u64::from(written.failed);
-            self.counters.last_error = written.first_error.or(self.counters.last_error);
+        if self.set_outputs(&commands).is_ok() {
+            let written = self.image.write_outputs(transport, woke_ns);
+            self.counters.requests += u64::from(written.requests);
+            if let Some(e) = written.first_error {
+                self.counters.last_error = Some(e);
+            }
+        } else {
+            self.counters.unwritten_scans += 1;
         }
         let t_write = timing::now_ns();
         // 7. statistics.
@@ -574,50 +373,50 @@ impl<C: Controller> Scanner<C> {
         }
     }
 
-    /// Accumulate the meters' increase since the last good reading (robust to counter
-    /// wrap-around and to gaps of lost communication).
-    fn account(&mut self, meters: Option<&MeterCounters>) {
-        let Some(now) = meters else {
-            return;
-        };
-        if let Some(last) = self.last_meters {
-            let d = now.since(&last);
-            self.run_energy.belt_conveyor += d.energy_kj.belt_conveyor;
-            self.run_energy.vibration_conveyor += d.energy_kj.vibration_conveyor;
-            self.run_energy.vacuum_pump_1 += d.energy_kj.vacuum_pump_1;
-            self.run_energy.vacuum_pump_2 += d.energy_kj.vacuum_pump_2;
-            self.run_energy.rotary_feeder += d.energy_kj.rotary_feeder;
-            self.run_energy_total_kj += d.energy_total_kj;
-            self.run_volume_l += d.delivered_l;
-            self.run_spill_l += d.spilled_l;
-            self.run_shortfall_l += d.shortfall_l;
-        }
-        self.last_meters = Some(*now);
+    /// Encode `commands` and the next heartbeat into the output image.
+    fn set_outputs(&mut self, commands: &Commands) -> Result<(), OutputError> {
+        self.heartbeat = self.heartbeat.wrapping_add(1);
+        let out = self.binding.outputs();
+        let image = &mut self.image;
+        out.vacuum_pump_1_on.set(image, commands.vacuum_pump_1_on)?;
+        out.vibration_conveyor_on
+            .set(image, commands.vibration_conveyor_on)?;
+        out.vacuum_pump_2_on.set(image, commands.vacuum_pump_2_on)?;
+        // A clamped setpoint is counted by the image.
+        out.belt_conveyor_speed_setpoint
+            .set(image, commands.belt_conveyor_rpm)?;
+        out.heartbeat.set(image, f64::from(self.heartbeat))?;
+        Ok(())
     }
 
-    /// Command every output off and write once (used when the loop ends).
+    /// Command every output off and write once (used when the loop ends). The outcome is
+    /// also kept for the report ([`RunReport::safe_state`]).
     pub fn write_safe_state<T: Transport + ?Sized>(
         &mut self,
         transport: &mut T,
         now_ns: u64,
-    ) -> Result<(), TransportError> {
-        let ids = self.ids;
-        let _ = self.image.set_bit(ids.vacuum_pump_1_on, false);
-        let _ = self.image.set_bit(ids.vibration_conveyor_on, false);
-        let _ = self.image.set_bit(ids.vacuum_pump_2_on, false);
-        let _ = self.image.set_value(ids.belt_conveyor_speed_setpoint, 0.0);
-        self.heartbeat = self.heartbeat.wrapping_add(1);
-        let _ = self
-            .image
-            .set_value(ids.heartbeat, f64::from(self.heartbeat));
-        match self.image.write_outputs(transport, now_ns).first_error {
-            Some(e) => Err(e),
-            None => Ok(()),
+    ) -> Result<(), SafeStateError> {
+        self.command_safe_state(transport, now_ns);
+        match self.safe_state {
+            SafeState::NotConfirmed(e) => Err(e),
+            SafeState::Confirmed | SafeState::NotWritten => Ok(()),
         }
     }
 
+    /// [`Scanner::write_safe_state`], keeping the outcome only in `self.safe_state`.
+    fn command_safe_state<T: Transport + ?Sized>(&mut self, transport: &mut T, now_ns: u64) {
+        self.safe_state = match self.set_outputs(&Commands::OFF) {
+            Err(e) => SafeState::NotConfirmed(SafeStateError::Encode(e)),
+            Ok(()) => match self.image.write_outputs(transport, now_ns).first_error {
+                Some(e) => SafeState::NotConfirmed(SafeStateError::Write(e)),
+                None => SafeState::Confirmed,
+            },
+        };
+    }
+
     /// The loop: scan on the configured clock until the duration has elapsed (plant time) or
-    /// `stop` is set; then write the safe state once and report.
+    /// `stop` is set; then write the safe state once and report (whether the device
+    /// confirmed it is [`RunReport::safe_state`]).
     ///
     /// Applies the real-time settings to the calling thread first (reported in
     /// [`RunReport::realtime`]); call it from the thread that should run the scan.
@@ -661,7 +460,7 @@ impl<C: Controller> Scanner<C> {
             };
             self.scan(transport, woke);
         }
-        let _ = self.write_safe_state(transport, timing::now_ns());
+        self.command_safe_state(transport, timing::now_ns());
         self.report(transport, rt)
     }
 
@@ -670,7 +469,8 @@ impl<C: Controller> Scanner<C> {
         let scans = self.counters.scans.max(1) as f64;
         let l = self.stats.lateness.summary_us();
         let e = self.stats.exec.summary_us();
-        let totals = self.episodes.totals();
+        let episodes = self.account.totals();
+        let run = self.account.run();
         RunReport {
             controller: self.program.controller().name(),
             clock: self.config.clock.name(),
@@ -697,21 +497,28 @@ impl<C: Controller> Scanner<C> {
             comm_lost_cycles: self.counters.comm_lost_cycles,
             reconnects: transport.counters().reconnects,
             failed_requests: self.image.counters().failed_requests,
+            unwritten_scans: self.counters.unwritten_scans,
             pump_cycles: *self.program.pump_cycle_totals(),
             interlock_trips: *self.program.trips(),
             interlock_trips_total: self.program.trips().total(),
-            energy_kj: self.run_energy.supply_kj(),
-            energy_by_actuator_kj: self.run_energy,
-            energy_total_kj: self.run_energy_total_kj,
-            volume_l: self.run_volume_l,
-            spill_l: self.run_spill_l,
-            shortfall_l: self.run_shortfall_l,
-            episodes: totals.episodes,
-            good_episodes: totals.good_episodes,
-            episode_reward_sum: totals.reward,
+            energy_kj: run.energy_kj.supply_kj(),
+            energy_by_actuator_kj: run.energy_kj,
+            energy_total_kj: run.energy_total_kj,
+            volume_l: run.delivered_l,
+            spill_l: run.spilled_l,
+            shortfall_l: run.shortfall_l,
+            episodes: episodes.episodes,
+            good_episodes: episodes.good_episodes,
+            episode_reward_sum: episodes.reward,
             episode_records: self.episode_log.clone(),
+            safe_state: self.safe_state,
             realtime,
         }
+    }
+
+    /// Whether the device confirmed the safe state ([`Scanner::write_safe_state`]).
+    pub fn safe_state(&self) -> SafeState {
+        self.safe_state
     }
 
     /// Cycle statistics so far.
@@ -826,6 +633,9 @@ pub struct RunReport {
     pub reconnects: u64,
     /// Failed requests (reads and writes).
     pub failed_requests: u64,
+    /// Scans that wrote nothing because an output could not be encoded (0 for a bound
+    /// map; see [`Scanner::scan`]).
+    pub unwritten_scans: u64,
     /// Vacuum pump 1's and 2's cycles as the control program measured them.
     pub pump_cycles: [crate::control::PumpCycleTotals; 2],
     /// Trips per interlock.
@@ -852,6 +662,8 @@ pub struct RunReport {
     pub episode_reward_sum: f64,
     /// The episodes (up to the configured number).
     pub episode_records: Vec<EpisodeRecord>,
+    /// Whether the device confirmed the safe state written at the end.
+    pub safe_state: SafeState,
     /// Real-time settings applied.
     pub realtime: RtReport,
 }

@@ -3,7 +3,7 @@
 //!
 //! A [`Ticker`] holds the scan's deadlines on CLOCK_MONOTONIC: deadline k is
 //! `start + k · period`, computed, never accumulated from wake-up times, so lateness never
-//! drifts (IEC 61131-3 cyclic tasks; DESIGN.md "One scan", step 1). Strategies:
+//! drifts (IEC 61131-3 cyclic tasks; step 1 of the scan in [`crate::scan`]). Strategies:
 //!
 //! - [`WakeStrategy::AbsoluteSleep`]: `clock_nanosleep(TIMER_ABSTIME)` to the deadline.
 //! - [`WakeStrategy::AbsoluteSleepThenSpin`]: sleep to `deadline − spin_us`, then poll the
@@ -11,7 +11,7 @@
 //!   than half the period: pure spinning is never used (on a VM it gets throttled by the
 //!   host).
 //!
-//! Measured on the 2-vCPU VM this runs on (issue 4): relative sleeps were never better than
+//! Measured on a 2-vCPU VM (`ecoscan jitter`, figures in README): relative sleeps were never better than
 //! absolute deadlines; a halted vCPU costs ≈30 µs per wake-up, which a SCHED_IDLE keep-alive
 //! thread pinned to the scan core removes ([`KeepAlive`]); the host steals the vCPU for
 //! 1–20 ms now and then, so no strategy bounds the maximum.

@@ -1,9 +1,8 @@
 //! The two non-learning controllers' decisions on hand-made inputs.
 
 use runtime::control::{
-    Action, CONTROLLER_NAMES, ControlConfig, ControlProgram, Controller, PaperBaseline,
+    Action, ControlConfig, ControlProgram, Controller, ControllerKind, PaperBaseline,
     PaperBaselineConfig, PlantConstants, ProcessInputs, Rule, RuleConfig, Signal,
-    controller_by_name,
 };
 use runtime::episode::MeterCounters;
 
@@ -176,24 +175,20 @@ fn paper_baseline_runs_everything_continuously_with_fixed_priming_times() {
 #[test]
 fn controllers_by_name() {
     let plant = PlantConstants::default();
-    for name in ["paper-baseline", "rule"] {
-        match controller_by_name(name, &plant) {
-            Ok(c) => assert_eq!(c.name(), name),
+    for kind in ControllerKind::ALL {
+        let parsed: ControllerKind = kind.name().parse().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(parsed, kind);
+        match kind.build(&plant, 0) {
+            Ok(c) => assert_eq!(c.name(), kind.name()),
             Err(e) => panic!("{e}"),
         }
     }
-    match controller_by_name("pid", &plant) {
+    match "pid".parse::<ControllerKind>() {
         Ok(_) => panic!("unknown name accepted"),
-        Err(e) => {
-            let text = e.to_string();
-            assert!(
-                text.starts_with("unknown controller `pid`; expected one of: "),
-                "{text}"
-            );
-            for name in CONTROLLER_NAMES {
-                assert!(text.contains(name), "{text} lacks {name}");
-            }
-        }
+        Err(e) => assert_eq!(
+            e.to_string(),
+            "unknown controller `pid`; expected one of: paper-baseline, rule, learner"
+        ),
     }
 }
 

@@ -198,7 +198,7 @@ fn a_feeder_stays_off_until_its_hopper_is_below_the_release_level() {
             assert_eq!(c.belt_conveyor_rpm, 1850.0);
         }
     }
-    assert_eq!(il.trips().mini_hopper_1_limit, 1);
+    assert_eq!(il.trips()[InterlockId::MiniHopper1Limit], 1);
 }
 
 #[test]
@@ -224,7 +224,7 @@ fn a_running_pump_is_stopped_before_its_content_would_not_fit() {
         }
     }
     assert_eq!(stopped_at, Some(788));
-    assert_eq!(il.trips().vacuum_pump_2_discharge_would_not_fit, 1);
+    assert_eq!(il.trips()[InterlockId::VacuumPump2DischargeWouldNotFit], 1);
 
     // Pump 1 into buffer 2 below its full switch: its 2.2 L bound always fits the 3.484 L
     // above the switch, so it runs its whole useful on-time.
@@ -267,10 +267,10 @@ fn comm_lost_inputs_put_every_output_in_the_safe_state() {
     let t = il.trips();
     assert_eq!(
         (
-            t.belt_conveyor_input_not_good,
-            t.vibration_conveyor_input_not_good,
-            t.vacuum_pump_1_input_not_good,
-            t.vacuum_pump_2_input_not_good,
+            t[InterlockId::BeltConveyorInputNotGood],
+            t[InterlockId::VibrationConveyorInputNotGood],
+            t[InterlockId::VacuumPump1InputNotGood],
+            t[InterlockId::VacuumPump2InputNotGood],
             t.total()
         ),
         (1, 1, 1, 1, 4)

@@ -32,7 +32,8 @@ use std::time::Duration;
 use runtime::control::{Action, Commands, Controller, PeriodOutcome, ProcessInputs};
 use runtime::image::Quality;
 use runtime::io_map::IoMap;
-use runtime::scan::{Clock, REQUIRED_SIGNALS, ScanConfig, ScanOutcome, Scanner};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, ScanConfig, ScanOutcome, Scanner};
 use runtime::transport::{ModbusTcp, TcpConfig, Transport, TransportCounters};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
@@ -329,7 +330,7 @@ struct Harness {
 impl Harness {
     fn new(server: &Server) -> Harness {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
-        let mut map = IoMap::load(&path, REQUIRED_SIGNALS).expect("repository map");
+        let mut map = IoMap::load(&path, required_signals(false)).expect("repository map");
         map.set_device_addr(server.addr);
         let config = ScanConfig {
             clock: Clock::Realtime { speed: 1.0 },

@@ -12,7 +12,8 @@
 use runtime::control::{Action, Commands, ControlConfig, Controller, PeriodOutcome, ProcessInputs};
 use runtime::image::Quality;
 use runtime::io_map::IoMap;
-use runtime::scan::{Clock, REQUIRED_SIGNALS, ScanConfig, Scanner};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, ScanConfig, Scanner};
 use runtime::transport::MemoryBank;
 
 const BITS_IN: [&str; 9] = [
@@ -143,8 +144,12 @@ fn guarded_on(name: &str, c: &Commands) -> Option<bool> {
 
 #[test]
 fn non_finite_and_out_of_range_values_are_bad_tags_never_numbers() {
-    let map = IoMap::parse("faults_sensor_values.toml", &map_text(), REQUIRED_SIGNALS)
-        .unwrap_or_else(|e| panic!("{e}"));
+    let map = IoMap::parse(
+        "faults_sensor_values.toml",
+        &map_text(),
+        required_signals(false),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     let mut bank = MemoryBank::for_map(&map);
     for (i, (_, _, _, good)) in ANALOG.iter().enumerate() {
         set_f32(&mut bank, i, good.to_bits());

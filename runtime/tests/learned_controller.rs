@@ -50,7 +50,6 @@ fn outcome(applied: Action, overridden: bool, good: bool) -> PeriodOutcome {
             },
             priming_took_effect: [true; 2],
         },
-        reward: 0.0,
         inputs_good: good,
         period_s: 0.5,
         scans: 5,

@@ -9,16 +9,19 @@
 
 use core::sync::atomic::AtomicBool;
 
-use runtime::control::{Commands, PaperBaseline, PaperBaselineConfig, Rule, RuleConfig};
+use runtime::control::{
+    Commands, InterlockId, PaperBaseline, PaperBaselineConfig, Rule, RuleConfig,
+};
 use runtime::io_map::IoMap;
-use runtime::scan::{Clock, REQUIRED_SIGNALS, RunReport, ScanConfig, Scanner};
+use runtime::process::required_signals;
+use runtime::scan::{Clock, RunReport, SafeState, SafeStateError, ScanConfig, Scanner};
 use runtime::transport::{
     BitTable, Link, MemoryBank, RegisterTable, Transport, TransportCounters, TransportError,
 };
 
 fn map() -> IoMap {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
-    match IoMap::load(&path, REQUIRED_SIGNALS) {
+    match IoMap::load(&path, required_signals(false)) {
         Ok(m) => m,
         Err(e) => panic!("io_map.toml: {e}"),
     }
@@ -510,15 +513,58 @@ fn the_paced_lockstep_loop_runs_every_cycle_and_records_each_wake_up() {
         "spill_l",
         "shortfall_l",
         "episodes",
+        "safe_state",
     ] {
         assert!(json.get(key).is_some(), "report lacks {key}");
     }
+    assert_eq!(json["safe_state"], "confirmed");
     for key in ["p50", "p99", "p999", "max"] {
         assert!(
             json["lateness_us"].get(key).is_some(),
             "lateness_us lacks {key}"
         );
     }
+}
+
+#[test]
+fn the_report_says_whether_the_device_confirmed_the_safe_state() {
+    let map = map();
+    let config = ScanConfig {
+        clock: Clock::Virtual,
+        duration_s: Some(0.1),
+        ..ScanConfig::default()
+    };
+    let mut bank = MemoryBank::for_map(&map);
+    let mut s = Scanner::new(&map, Rule::new(RuleConfig::default()), config.clone())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.safe_state(), SafeState::NotWritten);
+    s.scan(&mut bank, 1);
+    assert_eq!(s.write_safe_state(&mut bank, 2), Ok(()));
+    assert!(s.safe_state().is_confirmed());
+    // The link is down when the run ends: written, not confirmed, and the report says why.
+    bank.set_connected(false);
+    let e = s.write_safe_state(&mut bank, 3).expect_err("not confirmed");
+    assert!(
+        matches!(
+            e,
+            SafeStateError::Write(TransportError::Disconnected { .. })
+        ),
+        "{e:?}"
+    );
+    let r = s.report(&bank, Default::default());
+    assert_eq!(r.safe_state, SafeState::NotConfirmed(e));
+    let json = serde_json::to_value(&r).unwrap_or_default();
+    assert_eq!(json["safe_state"]["not_confirmed"], e.to_string());
+    // The loop reports it too.
+    let mut s = Scanner::new(&map, Rule::new(RuleConfig::default()), config)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let r = s.run(&mut bank, &AtomicBool::new(false));
+    assert_eq!(r.cycles, 10);
+    assert!(!r.safe_state.is_confirmed(), "{}", r.safe_state);
+    bank.set_connected(true);
+    let r = s.run(&mut bank, &AtomicBool::new(false));
+    assert!(r.safe_state.is_confirmed(), "{}", r.safe_state);
+    assert_eq!(bank.coils(), [false; 3]);
 }
 
 #[test]
@@ -594,7 +640,7 @@ fn occasional_comm_loss_costs_no_spill_and_no_shortfall() {
         );
         // Interlocks on lost inputs tripped once per outage and actuator that was wanted on.
         assert!(
-            r.interlock_trips.vacuum_pump_2_input_not_good <= 15,
+            r.interlock_trips[InterlockId::VacuumPump2InputNotGood] <= 15,
             "{name}"
         );
         assert!(

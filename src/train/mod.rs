@@ -35,10 +35,11 @@ use plant_sim::params::Params;
 use plant_sim::plant::EnergyLimit;
 use plant_sim::scenario::Scenario;
 use runtime::control::learned::{Learned, LearnedConfig, SignalRanges};
-use runtime::control::{ControlConfig, PlantConstants, controller_by_name};
+use runtime::control::{ControlConfig, ControllerKind, PlantConstants};
 use runtime::io_map::IoMap;
+use runtime::process::required_signals;
 use runtime::retain::{self, Retained};
-use runtime::scan::{Clock, LOCKSTEP_SIGNALS, REQUIRED_SIGNALS, ScanConfig};
+use runtime::scan::{Clock, ScanConfig};
 use serde::{Deserialize, Serialize};
 
 use sim::{RunRows, Stock};
@@ -49,9 +50,6 @@ pub const WINDOW: usize = 50;
 pub const SETTLE_WINDOW: usize = 25;
 /// Band of the settling criterion (fraction of the final value).
 pub const SETTLE_BAND: f64 = 0.02;
-
-/// The three controllers, in report order.
-pub const CONTROLLERS: [&str; 3] = ["paper-baseline", "rule", "learner"];
 
 /// Timing of the co-simulation (`[scan]` of a train config file).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -408,9 +406,7 @@ pub const ENERGY_BASIS: &str = "device total: all actuators incl. rotary feeder,
 /// # Errors
 /// The map's own errors.
 pub fn load_map(path: &Path) -> anyhow::Result<IoMap> {
-    let mut required = REQUIRED_SIGNALS.to_vec();
-    required.extend_from_slice(LOCKSTEP_SIGNALS);
-    IoMap::load(path, &required).map_err(|errors| anyhow::anyhow!("{errors}"))
+    IoMap::load(path, required_signals(true)).map_err(|errors| anyhow::anyhow!("{errors}"))
 }
 
 /// The scan configuration of a train config.
@@ -555,9 +551,9 @@ pub fn run_jobs(map: &IoMap, o: &TrainOptions) -> anyhow::Result<Vec<JobResult>>
         scenario.count_air,
     );
     let values = stage_values(&limit0);
-    let jobs: Vec<(&'static str, u32)> = CONTROLLERS
-        .iter()
-        .flat_map(|&c| (0..o.seeds).map(move |s| (c, s)))
+    let jobs: Vec<(ControllerKind, u32)> = ControllerKind::ALL
+        .into_iter()
+        .flat_map(|c| (0..o.seeds).map(move |s| (c, s)))
         .collect();
     let threads = if o.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -612,7 +608,7 @@ fn run_job(
     o: &TrainOptions,
     scenario: &Scenario,
     cfg: &ScanConfig,
-    controller: &'static str,
+    kind: ControllerKind,
     seed: u32,
     values: [f64; 4],
     bar: &indicatif::ProgressBar,
@@ -620,8 +616,9 @@ fn run_job(
     let mut sc = scenario.clone();
     sc.seed = u64::from(seed);
     let plant = o.config.plant();
-    if controller != "learner" {
-        let c = controller_by_name(controller, &plant)?;
+    let controller = kind.name();
+    if kind != ControllerKind::Learner {
+        let c = kind.build(&plant, u64::from(seed))?;
         let rows = sim::run_episodes(map, &sc, c, cfg, o.episodes, |_, _| {
             bar.inc(1);
             true

@@ -6,12 +6,13 @@
 //! plant's inventory is sampled as well (the simulator's ground truth, not a PLC input), so
 //! the evaluation can account for material drawn from or left in the buffers.
 
+use anyhow::Context as _;
 use plant_sim::device::{ClockMode, Device, DeviceConfig};
 use plant_sim::scenario::Scenario;
 use runtime::control::Controller;
 use runtime::episode::EpisodeRecord;
 use runtime::io_map::IoMap;
-use runtime::scan::{ScanConfig, ScanError, Scanner};
+use runtime::scan::{ScanConfig, Scanner};
 use runtime::transport::Transport;
 
 use crate::cosim::InProcess;
@@ -85,7 +86,7 @@ pub fn run_episodes<C: Controller>(
     config: &ScanConfig,
     episodes: u32,
     on_episode: impl FnMut(u32, &mut C) -> bool,
-) -> Result<RunRows, ScanError> {
+) -> anyhow::Result<RunRows> {
     let device = Device::new(scenario, DeviceConfig::for_clock(ClockMode::Lockstep));
     let mut transport = InProcess::new(device);
     run_on(
@@ -102,6 +103,10 @@ pub fn run_episodes<C: Controller>(
 /// [`run_episodes`] on any transport whose device steps on the scan's `step` writes (the
 /// in-process device, or `ecoscan sim --clock lockstep` over Modbus TCP). `stock` samples the
 /// plant's stock where the caller can see it (the TCP path cannot: it returns zeros).
+///
+/// # Errors
+/// The scanner cannot be built for `map`, or the device did not confirm the safe state
+/// written at the end of the run.
 pub fn run_on<C: Controller, T: Transport>(
     map: &IoMap,
     transport: &mut T,
@@ -110,7 +115,7 @@ pub fn run_on<C: Controller, T: Transport>(
     config: &ScanConfig,
     episodes: u32,
     mut on_episode: impl FnMut(u32, &mut C) -> bool,
-) -> Result<RunRows, ScanError> {
+) -> anyhow::Result<RunRows> {
     let mut config = config.clone();
     config.duration_s = None;
     config.max_episode_records = 0;
@@ -136,7 +141,9 @@ pub fn run_on<C: Controller, T: Transport>(
             }
         }
     }
-    let _ = scanner.write_safe_state(transport, runtime::timing::now_ns());
+    scanner
+        .write_safe_state(transport, runtime::timing::now_ns())
+        .context("the device did not confirm the safe state at the end of the run")?;
     Ok(RunRows {
         stock_start,
         episodes: rows,

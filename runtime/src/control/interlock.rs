@@ -70,152 +70,103 @@ impl Default for InterlockConfig {
     }
 }
 
-/// Identifies one interlock.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum InterlockId {
+/// Declares the interlocks once: variant, report name, doc.
+macro_rules! interlocks {
+    ($($(#[doc = $doc:literal])* $id:ident = $name:literal,)*) => {
+        /// Identifies one interlock.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum InterlockId {
+            $($(#[doc = $doc])* $id,)*
+        }
+
+        impl InterlockId {
+            /// Every interlock, in report order.
+            pub const ALL: [InterlockId; InterlockId::COUNT] = [$(InterlockId::$id,)*];
+
+            /// The number of interlocks.
+            pub const COUNT: usize = [$($name,)*].len();
+
+            /// The interlock's name in reports.
+            pub const fn name(self) -> &'static str {
+                match self {
+                    $(InterlockId::$id => $name,)*
+                }
+            }
+        }
+    };
+}
+
+interlocks! {
     /// Mini hopper 1 overflow switch or level limit: belt conveyor off.
-    MiniHopper1Limit,
+    MiniHopper1Limit = "mini_hopper_1_limit",
     /// Mini hopper 2 overflow switch or level limit: vibration conveyor off.
-    MiniHopper2Limit,
-    /// Buffer 2 full: vacuum pump 1 off.
-    Buffer2Full,
-    /// Dosing buffer 3 full: vacuum pump 2 off.
-    Buffer3Full,
-    /// Vacuum pump 1's content would not fit into buffer 2.
-    VacuumPump1DischargeWouldNotFit,
-    /// Vacuum pump 2's content would not fit into dosing buffer 3.
-    VacuumPump2DischargeWouldNotFit,
-    /// An input of the belt conveyor's interlock is not good.
-    BeltConveyorInputNotGood,
-    /// An input of the vibration conveyor's interlock is not good.
-    VibrationConveyorInputNotGood,
-    /// An input of vacuum pump 1's interlocks is not good.
-    VacuumPump1InputNotGood,
-    /// An input of vacuum pump 2's interlocks is not good.
-    VacuumPump2InputNotGood,
+    MiniHopper2Limit = "mini_hopper_2_limit",
+    /// Buffer 2 full: vacuum pump 1 kept off or stopped.
+    Buffer2Full = "buffer_2_full",
+    /// Dosing buffer 3 full: vacuum pump 2 kept off or stopped.
+    Buffer3Full = "buffer_3_full",
+    /// Vacuum pump 1's content would not fit into buffer 2: stopped.
+    VacuumPump1DischargeWouldNotFit = "vacuum_pump_1_discharge_would_not_fit",
+    /// Vacuum pump 2's content would not fit into dosing buffer 3: stopped.
+    VacuumPump2DischargeWouldNotFit = "vacuum_pump_2_discharge_would_not_fit",
+    /// An input of the belt conveyor's interlock is not good: belt off.
+    BeltConveyorInputNotGood = "belt_conveyor_input_not_good",
+    /// An input of the vibration conveyor's interlock is not good: vibration conveyor off.
+    VibrationConveyorInputNotGood = "vibration_conveyor_input_not_good",
+    /// An input of vacuum pump 1's interlocks is not good: pump 1 off.
+    VacuumPump1InputNotGood = "vacuum_pump_1_input_not_good",
+    /// An input of vacuum pump 2's interlocks is not good: pump 2 off.
+    VacuumPump2InputNotGood = "vacuum_pump_2_input_not_good",
     /// The device's heartbeat watchdog has tripped: everything off.
-    DeviceWatchdogTripped,
+    DeviceWatchdogTripped = "device_watchdog_tripped",
 }
 
 impl InterlockId {
-    /// Every interlock.
-    pub const ALL: [InterlockId; 11] = [
-        InterlockId::MiniHopper1Limit,
-        InterlockId::MiniHopper2Limit,
-        InterlockId::Buffer2Full,
-        InterlockId::Buffer3Full,
-        InterlockId::VacuumPump1DischargeWouldNotFit,
-        InterlockId::VacuumPump2DischargeWouldNotFit,
-        InterlockId::BeltConveyorInputNotGood,
-        InterlockId::VibrationConveyorInputNotGood,
-        InterlockId::VacuumPump1InputNotGood,
-        InterlockId::VacuumPump2InputNotGood,
-        InterlockId::DeviceWatchdogTripped,
-    ];
-
-    /// The interlock's name in reports.
-    pub const fn name(self) -> &'static str {
-        match self {
-            InterlockId::MiniHopper1Limit => "mini_hopper_1_limit",
-            InterlockId::MiniHopper2Limit => "mini_hopper_2_limit",
-            InterlockId::Buffer2Full => "buffer_2_full",
-            InterlockId::Buffer3Full => "buffer_3_full",
-            InterlockId::VacuumPump1DischargeWouldNotFit => "vacuum_pump_1_discharge_would_not_fit",
-            InterlockId::VacuumPump2DischargeWouldNotFit => "vacuum_pump_2_discharge_would_not_fit",
-            InterlockId::BeltConveyorInputNotGood => "belt_conveyor_input_not_good",
-            InterlockId::VibrationConveyorInputNotGood => "vibration_conveyor_input_not_good",
-            InterlockId::VacuumPump1InputNotGood => "vacuum_pump_1_input_not_good",
-            InterlockId::VacuumPump2InputNotGood => "vacuum_pump_2_input_not_good",
-            InterlockId::DeviceWatchdogTripped => "device_watchdog_tripped",
-        }
-    }
-
     const fn index(self) -> usize {
         self as usize
     }
 }
 
-/// Trip counters, one per interlock (events, see the module header).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
-pub struct InterlockTrips {
-    /// Belt conveyor forced off on mini hopper 1's overflow switch or level limit.
-    pub mini_hopper_1_limit: u64,
-    /// Vibration conveyor forced off on mini hopper 2's overflow switch or level limit.
-    pub mini_hopper_2_limit: u64,
-    /// Vacuum pump 1 kept off or stopped: buffer 2 full.
-    pub buffer_2_full: u64,
-    /// Vacuum pump 2 kept off or stopped: dosing buffer 3 full.
-    pub buffer_3_full: u64,
-    /// Vacuum pump 1 stopped: its content would not fit into buffer 2.
-    pub vacuum_pump_1_discharge_would_not_fit: u64,
-    /// Vacuum pump 2 stopped: its content would not fit into dosing buffer 3.
-    pub vacuum_pump_2_discharge_would_not_fit: u64,
-    /// Belt conveyor off: an input it depends on is not good.
-    pub belt_conveyor_input_not_good: u64,
-    /// Vibration conveyor off: an input it depends on is not good.
-    pub vibration_conveyor_input_not_good: u64,
-    /// Vacuum pump 1 off: an input it depends on is not good.
-    pub vacuum_pump_1_input_not_good: u64,
-    /// Vacuum pump 2 off: an input it depends on is not good.
-    pub vacuum_pump_2_input_not_good: u64,
-    /// Everything off: the device's heartbeat watchdog tripped.
-    pub device_watchdog_tripped: u64,
-}
+/// Trip counters, one per interlock (events, see the module header). Serialized as an
+/// object of interlock name to count, in [`InterlockId::ALL`] order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct InterlockTrips([u64; InterlockId::COUNT]);
 
 impl InterlockTrips {
     /// The count of one interlock.
     pub fn get(&self, id: InterlockId) -> u64 {
-        match id {
-            InterlockId::MiniHopper1Limit => self.mini_hopper_1_limit,
-            InterlockId::MiniHopper2Limit => self.mini_hopper_2_limit,
-            InterlockId::Buffer2Full => self.buffer_2_full,
-            InterlockId::Buffer3Full => self.buffer_3_full,
-            InterlockId::VacuumPump1DischargeWouldNotFit => {
-                self.vacuum_pump_1_discharge_would_not_fit
-            }
-            InterlockId::VacuumPump2DischargeWouldNotFit => {
-                self.vacuum_pump_2_discharge_would_not_fit
-            }
-            InterlockId::BeltConveyorInputNotGood => self.belt_conveyor_input_not_good,
-            InterlockId::VibrationConveyorInputNotGood => self.vibration_conveyor_input_not_good,
-            InterlockId::VacuumPump1InputNotGood => self.vacuum_pump_1_input_not_good,
-            InterlockId::VacuumPump2InputNotGood => self.vacuum_pump_2_input_not_good,
-            InterlockId::DeviceWatchdogTripped => self.device_watchdog_tripped,
-        }
-    }
-
-    fn slot(&mut self, id: InterlockId) -> &mut u64 {
-        match id {
-            InterlockId::MiniHopper1Limit => &mut self.mini_hopper_1_limit,
-            InterlockId::MiniHopper2Limit => &mut self.mini_hopper_2_limit,
-            InterlockId::Buffer2Full => &mut self.buffer_2_full,
-            InterlockId::Buffer3Full => &mut self.buffer_3_full,
-            InterlockId::VacuumPump1DischargeWouldNotFit => {
-                &mut self.vacuum_pump_1_discharge_would_not_fit
-            }
-            InterlockId::VacuumPump2DischargeWouldNotFit => {
-                &mut self.vacuum_pump_2_discharge_would_not_fit
-            }
-            InterlockId::BeltConveyorInputNotGood => &mut self.belt_conveyor_input_not_good,
-            InterlockId::VibrationConveyorInputNotGood => {
-                &mut self.vibration_conveyor_input_not_good
-            }
-            InterlockId::VacuumPump1InputNotGood => &mut self.vacuum_pump_1_input_not_good,
-            InterlockId::VacuumPump2InputNotGood => &mut self.vacuum_pump_2_input_not_good,
-            InterlockId::DeviceWatchdogTripped => &mut self.device_watchdog_tripped,
-        }
+        self.0[id.index()]
     }
 
     /// Sum over all interlocks.
     pub fn total(&self) -> u64 {
-        InterlockId::ALL.iter().map(|&id| self.get(id)).sum()
+        self.0.iter().sum()
     }
 
     /// Add another set of counters (e.g. of another run).
     pub fn merge(&mut self, other: &InterlockTrips) {
-        for id in InterlockId::ALL {
-            *self.slot(id) += other.get(id);
+        for (n, o) in self.0.iter_mut().zip(other.0) {
+            *n += o;
         }
+    }
+}
+
+impl core::ops::Index<InterlockId> for InterlockTrips {
+    type Output = u64;
+
+    fn index(&self, id: InterlockId) -> &u64 {
+        &self.0[id.index()]
+    }
+}
+
+impl Serialize for InterlockTrips {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap as _;
+        let mut map = s.serialize_map(Some(InterlockId::COUNT))?;
+        for id in InterlockId::ALL {
+            map.serialize_entry(id.name(), &self.get(id))?;
+        }
+        map.end()
     }
 }
 
@@ -227,7 +178,7 @@ pub struct Interlocks {
     cycle_s: f64,
     mini_hopper_1_latched: bool,
     mini_hopper_2_latched: bool,
-    active: [bool; InterlockId::ALL.len()],
+    active: [bool; InterlockId::COUNT],
     trips: InterlockTrips,
 }
 
@@ -248,7 +199,7 @@ impl Interlocks {
             // Latched until a good level below the release level is seen.
             mini_hopper_1_latched: true,
             mini_hopper_2_latched: true,
-            active: [false; InterlockId::ALL.len()],
+            active: [false; InterlockId::COUNT],
             trips: InterlockTrips::default(),
         }
     }
@@ -358,7 +309,7 @@ impl Interlocks {
             watchdog.or(pump_2),
         );
         let mut applied = *wanted;
-        let mut now_active = [false; InterlockId::ALL.len()];
+        let mut now_active = [false; InterlockId::COUNT];
         let mut take = |wants: bool, verdict: Verdict| -> bool {
             match (wants, verdict) {
                 (true, Some(id)) => {
@@ -375,11 +326,8 @@ impl Interlocks {
         applied.vacuum_pump_1_on = take(wanted.vacuum_pump_1_on, pump_1);
         applied.vacuum_pump_2_on = take(wanted.vacuum_pump_2_on, pump_2);
 
-        for id in InterlockId::ALL {
-            let i = id.index();
-            if now_active[i] && !self.active[i] {
-                *self.trips.slot(id) += 1;
-            }
+        for ((trips, &now), &before) in self.trips.0.iter_mut().zip(&now_active).zip(&self.active) {
+            *trips += u64::from(now && !before);
         }
         self.active = now_active;
         applied

@@ -1,14 +1,16 @@
 //! The control program: controllers, pump sequences and interlocks, as pure logic over typed
 //! process inputs.
 //!
-//! One scan of the control program ([`ControlProgram::scan`], DESIGN.md "One scan", steps 4–5):
+//! One scan of the control program ([`ControlProgram::scan`], steps 4–5 of the scan in
+//! [`crate::scan`]):
 //!
 //! 1. every `K` scans (the decision period, in plant time) the [`Controller`] maps the input
 //!    image to an [`Action`] — the paper's actions of Table 1: vacuum pump 1 and 2 priming
 //!    (on) times, belt conveyor speed, vibration conveyor on/off. At the same boundary it is
 //!    told the [`PeriodOutcome`] of the period that just ended: the action actually applied
-//!    after the interlocks, the reward of eq. 35 over that period and whether every input of
-//!    every scan in it was good (a learner must not learn from a period that was not);
+//!    after the interlocks, the pump cycles completed in it and whether every input of every
+//!    scan in it was good (a learner must not learn from a period that was not; it computes
+//!    its own reward from the inputs, with [`crate::episode::eq35`]);
 //! 2. every scan the [`sequence`] turns the action into actuator [`Commands`] (a vacuum-pump
 //!    cycle is on for its priming time, then off while its flap discharges);
 //! 3. every scan the [`interlock`]s have the last word, whatever the controller
@@ -18,7 +20,11 @@
 //! Guarantees: nothing here reads a clock (plant time is passed in), allocates, logs or
 //! panics; a non-finite or out-of-range action is sanitised before it reaches the sequence.
 //! The plant is known only through [`PlantConstants`] (the runtime does not depend on the
-//! simulator), whose defaults are the lab plant's published figures (see DESIGN.md).
+//! simulator), whose defaults are the lab plant's published figures (paper section 5 and
+//! Table 1; the assumed ones are marked where they are set).
+//!
+//! Controllers are named by [`ControllerKind`] (`paper-baseline`, `rule`, `learner`), parsed
+//! once where a name comes in and built with [`ControllerKind::build`].
 
 pub mod interlock;
 pub mod learned;
@@ -30,97 +36,11 @@ pub mod sequence;
 use serde::{Deserialize, Serialize};
 
 use crate::episode::{MeterCounters, RewardWeights};
+pub use crate::process::{ProcessInputs, Signal};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
 pub use paper_baseline::{PaperBaseline, PaperBaselineConfig};
 pub use rule::{Rule, RuleConfig};
 pub use sequence::{PumpPhase, Sequence};
-
-/// One process value with its quality reduced to what control logic needs: usable or not.
-///
-/// `good` is true only when the tag's quality is Good (not stale, bad or comm-lost); logic
-/// and interlocks never act on a value whose `good` is false as if it were good.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct Signal<T> {
-    /// The value in engineering units (meaningless when `good` is false).
-    pub value: T,
-    /// Quality is Good.
-    pub good: bool,
-}
-
-impl<T: Copy> Signal<T> {
-    /// A good value.
-    pub const fn good(value: T) -> Self {
-        Signal { value, good: true }
-    }
-
-    /// A value that must not be used (stale, bad or comm-lost).
-    pub const fn bad(value: T) -> Self {
-        Signal { value, good: false }
-    }
-
-    /// The value if good.
-    pub fn get(&self) -> Option<T> {
-        self.good.then_some(self.value)
-    }
-}
-
-/// The typed process inputs of one scan, decoded from the input image.
-///
-/// Names are the plant's (io_map signal names); units are in the field names.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ProcessInputs {
-    /// Buffer 1 (container) below its empty switch.
-    pub buffer_1_empty: Signal<bool>,
-    /// Buffer 1 at or above its full switch.
-    pub buffer_1_full: Signal<bool>,
-    /// Buffer 2 below its empty switch.
-    pub buffer_2_empty: Signal<bool>,
-    /// Buffer 2 at or above its full switch.
-    pub buffer_2_full: Signal<bool>,
-    /// Dosing buffer 3 below its empty switch.
-    pub buffer_3_empty: Signal<bool>,
-    /// Dosing buffer 3 at or above its full switch.
-    pub buffer_3_full: Signal<bool>,
-    /// Mini hopper 1 overflow switch.
-    pub mini_hopper_1_overflow: Signal<bool>,
-    /// Mini hopper 2 overflow switch.
-    pub mini_hopper_2_overflow: Signal<bool>,
-    /// Mini hopper 1 level (%).
-    pub mini_hopper_1_level_pct: Signal<f64>,
-    /// Mini hopper 2 level (%).
-    pub mini_hopper_2_level_pct: Signal<f64>,
-    /// Buffer 1 level (%).
-    pub buffer_1_level_pct: Signal<f64>,
-    /// Buffer 2 level (%).
-    pub buffer_2_level_pct: Signal<f64>,
-    /// Dosing buffer 3 weight (kg).
-    pub buffer_3_weight_kg: Signal<f64>,
-    /// The device's heartbeat watchdog has tripped (its actuators are forced off).
-    pub watchdog_tripped: Signal<bool>,
-    /// The device's energy and volume counters (raw, wrapping).
-    pub meters: Signal<MeterCounters>,
-}
-
-impl ProcessInputs {
-    /// Every input used by the control program is good.
-    pub fn all_good(&self) -> bool {
-        self.buffer_1_empty.good
-            && self.buffer_1_full.good
-            && self.buffer_2_empty.good
-            && self.buffer_2_full.good
-            && self.buffer_3_empty.good
-            && self.buffer_3_full.good
-            && self.mini_hopper_1_overflow.good
-            && self.mini_hopper_2_overflow.good
-            && self.mini_hopper_1_level_pct.good
-            && self.mini_hopper_2_level_pct.good
-            && self.buffer_1_level_pct.good
-            && self.buffer_2_level_pct.good
-            && self.buffer_3_weight_kg.good
-            && self.watchdog_tripped.good
-            && self.meters.good
-    }
-}
 
 /// A decision: the paper's actions (Table 1).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -441,8 +361,6 @@ impl CycleMeter {
 pub struct PeriodOutcome {
     /// The action actually applied (post-interlock).
     pub applied: AppliedAction,
-    /// Reward of eq. 35 over the period (0 when the meters were not good at both ends).
-    pub reward: f64,
     /// Every input of every scan of the period was good; if false, do not learn from it.
     pub inputs_good: bool,
     /// Length of the period in plant time (s).
@@ -459,13 +377,13 @@ pub struct PeriodOutcome {
 /// Implementations must not allocate, block or panic in [`Controller::decide`]: it runs
 /// inside the scan.
 pub trait Controller {
-    /// The controller's name as used on the command line (e.g. `rule`).
+    /// The controller's name in reports: its [`ControllerKind::name`] for the built-in ones.
     fn name(&self) -> &'static str;
 
     /// Decide the action for the next decision period.
     ///
     /// `previous` is the outcome of the period that just ended (None for the first
-    /// decision): the applied action, its reward and whether its inputs were all good.
+    /// decision): the applied action, its pump cycles and whether its inputs were all good.
     fn decide(
         &mut self,
         inputs: &ProcessInputs,
@@ -584,8 +502,8 @@ impl BeltConstants {
     }
 }
 
-/// What the runtime knows of the plant: the lab plant's published figures (DESIGN.md,
-/// "The plant"); a real plant's engineer edits them. Used by `rule` (tuning) and by the
+/// What the runtime knows of the plant: the lab plant's published figures (paper section 5,
+/// Table 1); a real plant's engineer edits them. Used by `rule` (tuning) and by the
 /// interlocks (volume reasoning); the learner is never given them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -725,7 +643,8 @@ struct PeriodAccumulator {
     pump_started: [bool; 2],
     /// Per pump: the cycle measured to completion in the period.
     pump_cycles: [Option<PumpCycle>; 2],
-    start_meters: Option<MeterCounters>,
+    /// The meters were good at the period's start.
+    start_meters_good: bool,
     start_s: f64,
 }
 
@@ -734,7 +653,6 @@ struct PeriodAccumulator {
 pub struct ControlProgram<C> {
     controller: C,
     plant: PlantConstants,
-    reward: RewardWeights,
     sequence: Sequence,
     interlocks: Interlocks,
     scans_per_decision: u32,
@@ -754,7 +672,6 @@ impl<C: Controller> ControlProgram<C> {
         ControlProgram {
             controller,
             plant: config.plant,
-            reward: config.reward,
             sequence: Sequence::new(config.plant.discharge_s),
             interlocks: Interlocks::new(config.interlocks, config.plant, cycle_s),
             scans_per_decision: scans_per_period(config.decision_period_s, cycle_s),
@@ -781,7 +698,7 @@ impl<C: Controller> ControlProgram<C> {
             self.decisions += 1;
             self.period = PeriodAccumulator {
                 all_good: true,
-                start_meters: inputs.meters.get(),
+                start_meters_good: inputs.meters.good,
                 start_s: now_s,
                 ..PeriodAccumulator::default()
             };
@@ -930,10 +847,6 @@ impl<C: Controller> ControlProgram<C> {
         if let (true, Some(on_s)) = (p.overridden.vacuum_pump_2, p.pump_2_on_s) {
             action.vacuum_pump_2_priming_s = on_s;
         }
-        let reward = match (p.start_meters, inputs.meters.get()) {
-            (Some(start), Some(end)) => self.reward.reward(&end.since(&start)),
-            _ => 0.0,
-        };
         Some(PeriodOutcome {
             applied: AppliedAction {
                 action,
@@ -943,8 +856,7 @@ impl<C: Controller> ControlProgram<C> {
                     p.pump_started[1] || (p.pump_ready[1] && !p.overridden.vacuum_pump_2),
                 ],
             },
-            reward,
-            inputs_good: p.all_good && inputs.meters.good && p.start_meters.is_some(),
+            inputs_good: p.all_good && inputs.meters.good && p.start_meters_good,
             period_s: (now_s - p.start_s).max(0.0),
             scans: p.scans,
             pump_cycles: p.pump_cycles,
@@ -997,41 +909,89 @@ impl<C: Controller> ControlProgram<C> {
     }
 }
 
-/// The names accepted by [`controller_by_name`].
-pub const CONTROLLER_NAMES: &[&str] = &["paper-baseline", "rule", "learner"];
+/// The built-in controllers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ControllerKind {
+    /// The conventional PLC program the paper compares against ([`PaperBaseline`]).
+    PaperBaseline,
+    /// The data-sheet rules of an automation engineer ([`Rule`]).
+    Rule,
+    /// The on-line actor-critic learner ([`learned::Learned`]).
+    Learner,
+}
 
-/// An unknown controller name.
+impl ControllerKind {
+    /// Every kind, in report order.
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::PaperBaseline,
+        ControllerKind::Rule,
+        ControllerKind::Learner,
+    ];
+
+    /// The name on the command line and in reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            ControllerKind::PaperBaseline => "paper-baseline",
+            ControllerKind::Rule => "rule",
+            ControllerKind::Learner => "learner",
+        }
+    }
+
+    /// Build the controller for `plant`: the baselines tuned from it, the learner from
+    /// scratch ([`default_learner`] with `seed`).
+    pub fn build(
+        self,
+        plant: &PlantConstants,
+        seed: u64,
+    ) -> Result<Box<dyn Controller + Send>, learned::LearnedError> {
+        Ok(match self {
+            ControllerKind::PaperBaseline => {
+                Box::new(PaperBaseline::new(PaperBaselineConfig::from_plant(plant)))
+            }
+            ControllerKind::Rule => Box::new(Rule::new(RuleConfig::from_plant(plant))),
+            ControllerKind::Learner => Box::new(default_learner(plant, seed)?),
+        })
+    }
+}
+
+impl core::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is not a [`ControllerKind`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown controller `{name}`; expected one of: paper-baseline, rule, learner")]
+#[error("unknown controller `{name}`; expected one of: {}", ControllerKind::ALL.map(ControllerKind::name).join(", "))]
 pub struct UnknownController {
     /// The name given.
     pub name: String,
 }
 
-/// Build a controller by its command-line name (`learner`: from scratch with the default
-/// [`learned::LearnedConfig`] on the plant's signal ranges, seed 0).
-pub fn controller_by_name(
-    name: &str,
-    plant: &PlantConstants,
-) -> Result<Box<dyn Controller + Send>, UnknownController> {
-    match name {
-        "paper-baseline" => Ok(Box::new(PaperBaseline::new(
-            PaperBaselineConfig::from_plant(plant),
-        ))),
-        "rule" => Ok(Box::new(Rule::new(RuleConfig::from_plant(plant)))),
-        "learner" => learned::Learned::new(
-            learned::LearnedConfig {
-                ranges: learned::SignalRanges::of(plant),
-                ..learned::LearnedConfig::default()
-            },
-            0,
-        )
-        .map(|l| Box::new(l) as Box<dyn Controller + Send>)
-        .map_err(|e| UnknownController {
-            name: format!("learner ({e})"),
-        }),
-        _ => Err(UnknownController {
-            name: name.to_owned(),
-        }),
+impl core::str::FromStr for ControllerKind {
+    type Err = UnknownController;
+
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        ControllerKind::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .ok_or_else(|| UnknownController {
+                name: name.to_owned(),
+            })
     }
+}
+
+/// The learner from scratch for `plant`: the default [`learned::LearnedConfig`] on the
+/// plant's signal ranges, exploring with `seed`.
+pub fn default_learner(
+    plant: &PlantConstants,
+    seed: u64,
+) -> Result<learned::Learned, learned::LearnedError> {
+    learned::Learned::new(
+        learned::LearnedConfig {
+            ranges: learned::SignalRanges::of(plant),
+            ..learned::LearnedConfig::default()
+        },
+        seed,
+    )
 }

@@ -2,8 +2,7 @@
 //!
 //! Paper section 5.4 describes the baseline only by its behaviour: "a deceleration or
 //! increased shut-off times of the conveyors in contrast to a continuous operation in the
-//! baseline", with vacuum pumps that are "periodic by nature" (DESIGN.md, "Baselines and the
-//! limit"). So: both conveyors are commanded on all the time, the belt at its nominal speed,
+//! baseline", with vacuum pumps that are "periodic by nature". So: both conveyors are commanded on all the time, the belt at its nominal speed,
 //! and both vacuum pumps cycle continuously with fixed priming times; the interlocks (always
 //! on) stop what would overflow.
 //!
@@ -22,7 +21,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Action, Controller, PeriodOutcome, PlantConstants, ProcessInputs};
+use super::{Action, Controller, ControllerKind, PeriodOutcome, PlantConstants, ProcessInputs};
 
 /// Settings of the paper baseline.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -68,7 +67,7 @@ impl PaperBaseline {
 
 impl Controller for PaperBaseline {
     fn name(&self) -> &'static str {
-        "paper-baseline"
+        ControllerKind::PaperBaseline.name()
     }
 
     fn decide(&mut self, _: &ProcessInputs, _: f64, _: Option<&PeriodOutcome>) -> Action {

@@ -1,7 +1,7 @@
 //! `rule`: what a good automation engineer writes with the plant's data sheet in hand.
 //!
 //! Every stage moves material only when the next one needs it, and then in its most
-//! efficient mode (DESIGN.md, "Baselines and the limit"):
+//! efficient mode:
 //!
 //! - belt conveyor: at its lowest specific energy (J/L; with the published linear power and
 //!   flow, eq. 26/31, that is its maximum speed) while mini hopper 1 is below a start level,
@@ -22,7 +22,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Action, Controller, PeriodOutcome, PlantConstants, ProcessInputs, Signal};
+use super::{
+    Action, Controller, ControllerKind, PeriodOutcome, PlantConstants, ProcessInputs, Signal,
+};
 
 /// Settings of the rule controller (levels in % of the element's volume).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -133,7 +135,7 @@ fn filling(latch: &mut bool, empty: &Signal<bool>, full: &Signal<bool>) -> bool 
 
 impl Controller for Rule {
     fn name(&self) -> &'static str {
-        "rule"
+        ControllerKind::Rule.name()
     }
 
     fn decide(&mut self, inputs: &ProcessInputs, _: f64, _: Option<&PeriodOutcome>) -> Action {

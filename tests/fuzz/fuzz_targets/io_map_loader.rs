@@ -4,15 +4,13 @@
 
 use libfuzzer_sys::fuzz_target;
 use runtime::io_map::IoMap;
-use runtime::scan::{LOCKSTEP_SIGNALS, REQUIRED_SIGNALS};
+use runtime::process::required_signals;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let mut required = REQUIRED_SIGNALS.to_vec();
-    required.extend_from_slice(LOCKSTEP_SIGNALS);
-    if let Err(errors) = IoMap::parse("fuzz.toml", text, &required) {
+    if let Err(errors) = IoMap::parse("fuzz.toml", text, required_signals(true)) {
         let lines = text.lines().count().max(1);
         for e in &errors.0 {
             let message = e.to_string();
