@@ -1,4 +1,45 @@
-//! Soft-PLC runtime (skeleton; see issue 4).
+//! `runtime`: the soft-PLC. It reads and writes a Modbus TCP device through an I/O map, runs
+//! the control program (controllers, pump sequences, interlocks) in a fixed-period scan, and
+//! accounts the run from the device's own meters.
+//!
+//! Modules, from the wire up:
+//!
+//! - [`transport`]: block reads and writes of one Modbus table, over TCP ([`transport::ModbusTcp`],
+//!   bounded timeouts, reconnect with capped backoff) or an in-memory register bank.
+//! - [`io_map`]: `io_map.toml`, every signal by name (table, address, type, scale, access),
+//!   validated with file:line:key errors.
+//! - [`plan`]: the map's signals coalesced into the fewest requests per scan, within the
+//!   Modbus spec's quantity limits.
+//! - [`image`]: the I/O image, a tag (value, raw, quality, time) per signal, exchanged
+//!   through the plan.
+//! - [`process`]: the control program's process image, described once: every signal it
+//!   requires, can use or only reports; decoding of the image into
+//!   [`process::ProcessInputs`] and typed output handles.
+//! - [`control`]: the control program as pure logic over the process inputs: controllers
+//!   ([`control::ControllerKind`]), pump sequences, interlocks.
+//! - [`episode`]: the run's account from the device's meters (run totals, episodes of 15 s
+//!   of plant time) and the reward of eq. 35.
+//! - [`scan`]: the scan loop and its clocks (realtime, lockstep, virtual), ending in the safe
+//!   state; [`scan::RunReport`].
+//! - [`timing`] (absolute deadlines, wake-up strategies, real-time settings), [`os`] (the
+//!   Linux calls behind them, the crate's only `unsafe`), [`stats`] (allocation-free
+//!   histograms of the scan's phases).
+//! - [`retain`]: the retain file that keeps a learner's weights across runs.
+//!
+//! One scan ([`scan::Scanner::scan`]), data flow:
+//!
+//! ```text
+//! deadline (timing) -> [stepping clock: write `step`] -> read requests (plan, transport)
+//!   -> image: tags with quality -> process::Binding::decode -> ProcessInputs
+//!   -> [comm lost: ProcessInputs::distrust]
+//!   -> control::ControlProgram: controller every K scans -> sequence -> interlocks
+//!   -> Commands -> typed outputs + heartbeat -> write requests -> device
+//!   (and: meters -> episode::EpisodeAccount -> episode records, RunReport)
+//! ```
+//!
+//! Guarantees: a scan allocates nothing, logs nothing and never panics on outside input;
+//! logic never reads the wall clock (plant time is the scan count times the plant cycle).
+//! Everything a run needs is allocated when its [`scan::Scanner`] is built.
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 

@@ -18,9 +18,10 @@
 //!
 //! Classes:
 //! - **required**: the control program cannot run without it; a map without it is refused.
-//! - **optional**: used when mapped. Unmapped, it reads as the value after `else`, good (the
-//!   program's behaviour without the signal), or, without `else`, as not good (the program must
-//!   then do without it).
+//! - **optional**: used when mapped. Unmapped, it reads as the value after `else` (which an
+//!   optional signal must have: the description does not compile without it), good: what
+//!   the program assumes without the signal. A signal with no such value takes a kind whose
+//!   value can say "unavailable".
 //! - **reported**: only reported (evaluation), never a reason to distrust a scan: its quality
 //!   is left out of [`ProcessInputs::all_good`] and of its group's flag. Unmapped, it reads as
 //!   the value after `else`, or as not good.
@@ -422,6 +423,14 @@ macro_rules! image_parts {
             doc: $doc,
         }
     };
+    // An optional signal must say what it reads when unmapped.
+    (@check $field:ident Optional) => {
+        compile_error!(concat!(
+            "optional signal `", stringify!($field),
+            "` needs `else <value>`: what it reads when unmapped"
+        ));
+    };
+    (@check $field:ident $class:ident $($absent:expr)?) => {};
     // What an unbound input reads: the `else` value, good, or not good.
     (@absent) => { Signal::bad(Default::default()) };
     (@absent $value:expr) => { Signal::good($value) };
@@ -467,6 +476,9 @@ macro_rules! process_image {
             )*
         }
     ) => {
+        $(image_parts!(@check $field $class $($absent)?);)*
+        $($(image_parts!(@check $member $mclass $($mabsent)?);)*)*
+
         /// Every signal of the process image, in description order: inputs, counter groups,
         /// outputs.
         pub const SIGNALS: &[SignalSpec] = &[

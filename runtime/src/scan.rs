@@ -20,7 +20,7 @@
 //! (plus missed deadlines in realtime): deterministic, and independent of the wall clock.
 //!
 //! Comm loss: a failed read marks the tags Stale, then CommLost (see [`crate::image`]), and
-//! the scan distrusts every input ([`ProcessInputs::distrust`]); the interlocks then force
+//! the scan distrusts every input ([`crate::process::ProcessInputs::distrust`]); the interlocks then force
 //! every output off (their inputs are not good), the loop keeps its cadence, the transport
 //! reconnects in the background with capped backoff, a decision period with a non-good scan
 //! is reported to the controller as not good (no learning from it), and the cycle is counted

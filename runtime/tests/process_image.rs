@@ -60,20 +60,22 @@ fn goods(inputs: &ProcessInputs) -> Vec<(String, bool)> {
 }
 
 #[test]
-fn every_signal_of_the_description_is_in_the_default_map_with_its_kind() {
+fn the_default_map_has_every_required_signal_and_each_described_one_with_its_kind() {
     let text = default_map_text();
     let all = IoMap::parse("io_map.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
     let names: BTreeSet<&str> = SIGNALS.iter().map(|s| s.name).collect();
     assert_eq!(names.len(), SIGNALS.len(), "a name is described twice");
     for spec in SIGNALS {
         assert!(!spec.doc().is_empty(), "{} has no doc", spec.name);
-        let id = all.signal(spec.name).unwrap_or_else(|| {
-            panic!(
+        let Some(id) = all.signal(spec.name) else {
+            assert!(
+                !spec.class.is_required(true),
                 "{} ({}) is not in io_map.toml",
                 spec.name,
                 spec.class.name()
-            )
-        });
+            );
+            continue;
+        };
         let s = &all[id];
         assert_eq!(
             s.data_type == DataType::Bool,
