@@ -18,28 +18,23 @@ use runtime::transport::MemoryBank;
 fn inputs(k: u32) -> ProcessInputs {
     // Levels sweep so that hysteresis, pump starts and interlocks all take their branches.
     let phase = f64::from(k % 2000) / 2000.0;
-    let f = Signal::good(false);
     let counter = |raw: u32| Counter { raw, scale: 0.1 };
     ProcessInputs {
-        buffer_1_empty: f,
-        buffer_1_full: f,
         buffer_2_empty: Signal::good(phase < 0.1),
         buffer_2_full: Signal::good(phase > 0.8),
         buffer_3_empty: Signal::good(phase < 0.2),
         buffer_3_full: Signal::good(phase > 0.9),
-        mini_hopper_1_overflow: f,
-        mini_hopper_2_overflow: f,
         mini_hopper_1_level_pct: Signal::good(100.0 * phase),
         mini_hopper_2_level_pct: Signal::good(100.0 * (1.0 - phase)),
         buffer_1_level_pct: Signal::good(50.0),
         buffer_2_level_pct: Signal::good(100.0 * phase),
         buffer_3_weight_kg: Signal::good(10.0 * phase),
-        watchdog_tripped: f,
         meters: Signal::good(MeterCounters {
             energy_total: counter(k.wrapping_mul(97)),
             volume_delivered: counter(k),
             ..MeterCounters::default()
         }),
+        ..ProcessInputs::good_default()
     }
 }
 

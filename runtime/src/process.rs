@@ -517,6 +517,16 @@ macro_rules! process_image {
         }
 
         impl ProcessInputs {
+            /// Every input good, with its kind's default value (false, 0, zero counters):
+            /// the base of inputs written by hand, e.g. in a controller's tests
+            /// (`ProcessInputs { buffer_2_full: Signal::good(true), ..ProcessInputs::good_default() }`).
+            pub fn good_default() -> ProcessInputs {
+                ProcessInputs {
+                    $($field: Signal::good(Default::default()),)*
+                    $($group: Signal::good(Default::default()),)*
+                }
+            }
+
             /// Every input the control program uses is good (reported signals aside).
             pub fn all_good(&self) -> bool {
                 true

@@ -4,26 +4,19 @@ use runtime::control::{
     Action, ControlConfig, ControlProgram, Controller, ControllerKind, PaperBaseline,
     PaperBaselineConfig, PlantConstants, ProcessInputs, Rule, RuleConfig, Signal,
 };
-use runtime::episode::MeterCounters;
 
 fn inputs(mh1: f64, mh2: f64, b2: (bool, bool), b3: (bool, bool)) -> ProcessInputs {
-    let f = Signal::good(false);
     ProcessInputs {
-        buffer_1_empty: f,
-        buffer_1_full: f,
         buffer_2_empty: Signal::good(b2.0),
         buffer_2_full: Signal::good(b2.1),
         buffer_3_empty: Signal::good(b3.0),
         buffer_3_full: Signal::good(b3.1),
-        mini_hopper_1_overflow: f,
-        mini_hopper_2_overflow: f,
         mini_hopper_1_level_pct: Signal::good(mh1),
         mini_hopper_2_level_pct: Signal::good(mh2),
         buffer_1_level_pct: Signal::good(50.0),
         buffer_2_level_pct: Signal::good(50.0),
         buffer_3_weight_kg: Signal::good(3.0),
-        watchdog_tripped: f,
-        meters: Signal::good(MeterCounters::default()),
+        ..ProcessInputs::good_default()
     }
 }
 

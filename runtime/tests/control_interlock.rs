@@ -4,26 +4,16 @@
 use runtime::control::{
     Commands, InterlockConfig, InterlockId, Interlocks, PlantConstants, ProcessInputs, Signal,
 };
-use runtime::episode::MeterCounters;
 
+/// Every switch off, the levels at 50 %, all good.
 fn calm() -> ProcessInputs {
-    let f = Signal::good(false);
     ProcessInputs {
-        buffer_1_empty: f,
-        buffer_1_full: f,
-        buffer_2_empty: f,
-        buffer_2_full: f,
-        buffer_3_empty: f,
-        buffer_3_full: f,
-        mini_hopper_1_overflow: f,
-        mini_hopper_2_overflow: f,
         mini_hopper_1_level_pct: Signal::good(50.0),
         mini_hopper_2_level_pct: Signal::good(50.0),
         buffer_1_level_pct: Signal::good(50.0),
         buffer_2_level_pct: Signal::good(50.0),
         buffer_3_weight_kg: Signal::good(3.0), // 5 L of 17.42 L
-        watchdog_tripped: f,
-        meters: Signal::good(MeterCounters::default()),
+        ..ProcessInputs::good_default()
     }
 }
 

@@ -8,25 +8,15 @@ use runtime::episode::{Counter, MeterCounters};
 
 /// Plant state well inside every interlock: nothing trips.
 fn calm_inputs() -> ProcessInputs {
-    let f = Signal::good(false);
     let pct = |v| Signal::good(v);
     ProcessInputs {
-        buffer_1_empty: f,
-        buffer_1_full: f,
-        buffer_2_empty: f,
-        buffer_2_full: f,
-        buffer_3_empty: f,
-        buffer_3_full: f,
-        mini_hopper_1_overflow: f,
-        mini_hopper_2_overflow: f,
         mini_hopper_1_level_pct: pct(50.0),
         mini_hopper_2_level_pct: pct(50.0),
         buffer_1_level_pct: pct(50.0),
         buffer_2_level_pct: pct(50.0),
         // 5 L in the dosing buffer at 0.6 kg/L: 12.42 L of room.
         buffer_3_weight_kg: pct(3.0),
-        watchdog_tripped: f,
-        meters: Signal::good(MeterCounters::default()),
+        ..ProcessInputs::good_default()
     }
 }
 
