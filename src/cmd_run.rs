@@ -10,7 +10,7 @@ use clap::{Args, ValueEnum};
 use runtime::control::retained::RetainedLearner;
 use runtime::control::{ControlConfig, ControllerKind, PlantConstants, default_learner};
 use runtime::process::required_signals;
-use runtime::scan::{Clock, RunReport, ScanConfig, Scanner};
+use runtime::scan::{Clock, RunReport, SafeState, ScanConfig, Scanner};
 use runtime::timing::{RtConfig, WakeStrategy};
 use runtime::transport::{ModbusTcp, TcpConfig};
 
@@ -149,13 +149,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         write_json_atomically(path, &report)?;
         eprintln!("report written to {}", path.display());
     }
-    if !report.safe_state.is_confirmed() {
-        bail!(
-            "safe state NOT confirmed — the device's watchdog must act ({})",
-            report.safe_state
-        );
-    }
-    Ok(())
+    let why = match report.safe_state {
+        SafeState::Confirmed => return Ok(()),
+        SafeState::NotConfirmed(e) => e.to_string(),
+        SafeState::NotWritten => "never written".to_owned(),
+    };
+    bail!("safe state NOT confirmed — the device's watchdog must act ({why})")
 }
 
 /// The learner with its retain file: loaded first, saved in the background while it runs

@@ -69,6 +69,28 @@ impl<T: Copy> Signal<T> {
     }
 }
 
+/// One wrapping device counter: raw counts and the io_map scale (engineering unit per count).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Counter {
+    /// Raw counter value.
+    pub raw: u32,
+    /// Engineering units per count.
+    pub scale: f64,
+}
+
+impl Counter {
+    /// The increase since `earlier`, in engineering units. The counter wraps modulo 2^32
+    /// like a real meter; a difference of 2^31 counts or more is not an increase but a reset
+    /// (the device restarted, e.g. after a comm loss), and the increase is then counted from
+    /// zero. (2^31 counts are 214 MJ at 0.1 J or 2147 m³ at 1 mL: no increase between two
+    /// readings of this plant comes near.)
+    pub fn since(&self, earlier: &Counter) -> f64 {
+        let d = self.raw.wrapping_sub(earlier.raw);
+        let d = if d >= 1 << 31 { self.raw } else { d };
+        f64::from(d) * self.scale
+    }
+}
+
 /// What the control program does with a signal (see the module header).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -127,8 +149,7 @@ pub enum SignalKind {
     Bit,
     /// A number in engineering units (a non-finite one is not good).
     Number,
-    /// A wrapping device counter: raw counts and the map's scale
-    /// ([`crate::episode::Counter`]).
+    /// A wrapping device counter: raw counts and the map's scale ([`Counter`]).
     Counter,
     /// Bit `n` (from 0) of a status word held in a register.
     StatusBit(u32),
@@ -243,10 +264,10 @@ pub mod kind {
     }
 
     impl Decode for Counter {
-        type Value = crate::episode::Counter;
-        fn decode(tag: &Tag, scale: f64) -> Signal<crate::episode::Counter> {
+        type Value = super::Counter;
+        fn decode(tag: &Tag, scale: f64) -> Signal<super::Counter> {
             Signal {
-                value: crate::episode::Counter {
+                value: super::Counter {
                     raw: tag.raw,
                     scale,
                 },
