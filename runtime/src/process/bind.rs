@@ -1,0 +1,121 @@
+//! Binding a described signal to a map: found by name, checked for its kind and direction;
+//! and reading a bound input from the image.
+
+use super::kind;
+use super::{Class, Signal, SignalSpec};
+use crate::image::{Image, Quality, Tag};
+use crate::io_map::{Access, DataType, IoMap, Kind, Required, SignalId};
+
+/// Why the process image could not be bound to a map.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BindError {
+    /// A signal its class requires is not in the map.
+    #[error("{file}: signal \"{name}\" is required by {} but not in the map", .class.needed_by())]
+    Missing {
+        /// The map's file.
+        file: String,
+        /// The signal's name.
+        name: &'static str,
+        /// Its class.
+        class: Class,
+    },
+    /// A signal is in the map with another kind or direction than the description's.
+    #[error(
+        "{file}: signal \"{name}\": the control program needs {need}, found type {data_type} with access \"{}\"",
+        .access.name()
+    )]
+    Mismatch {
+        /// The map's file.
+        file: String,
+        /// The signal's name.
+        name: &'static str,
+        /// What the description declares.
+        need: Required<'static>,
+        /// The map's type.
+        data_type: DataType,
+        /// The map's access.
+        access: Access,
+    },
+}
+
+/// One bound input: its id and io_map scale.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Input {
+    pub(super) id: SignalId,
+    pub(super) scale: f64,
+}
+
+/// `spec`'s signal in `map`, checked against its kind and direction; None when it is not
+/// mapped and its class does not require it.
+pub(super) fn find(
+    map: &IoMap,
+    spec: &SignalSpec,
+    stepping: bool,
+) -> Result<Option<SignalId>, BindError> {
+    let found = map
+        .signal(spec.name)
+        .and_then(|id| Some((id, map.get(id)?)));
+    let Some((id, signal)) = found else {
+        return if spec.class.is_required(stepping) {
+            Err(BindError::Missing {
+                file: map.file().to_owned(),
+                name: spec.name,
+                class: spec.class,
+            })
+        } else {
+            Ok(None)
+        };
+    };
+    let need = spec.required();
+    let is_bit = signal.data_type == DataType::Bool;
+    if is_bit != (need.kind == Kind::Bit) || signal.access != need.access {
+        return Err(BindError::Mismatch {
+            file: map.file().to_owned(),
+            name: spec.name,
+            need,
+            data_type: signal.data_type,
+            access: signal.access,
+        });
+    }
+    Ok(Some(id))
+}
+
+/// As [`find`], for a signal the binding must hold.
+pub(super) fn need(map: &IoMap, spec: &SignalSpec) -> Result<SignalId, BindError> {
+    find(map, spec, false)?.ok_or_else(|| BindError::Missing {
+        file: map.file().to_owned(),
+        name: spec.name,
+        class: spec.class,
+    })
+}
+
+pub(super) fn input(
+    map: &IoMap,
+    spec: &SignalSpec,
+    stepping: bool,
+) -> Result<Option<Input>, BindError> {
+    Ok(find(map, spec, stepping)?.and_then(|id| map.get(id).map(|s| Input { id, scale: s.scale })))
+}
+
+/// Decode one input of kind `K`; `absent` is what an unbound input reads.
+pub(super) fn read<K: kind::Decode>(
+    image: &Image,
+    input: Option<Input>,
+    absent: Signal<K::Value>,
+) -> Signal<K::Value> {
+    let Some(Input { id, scale }) = input else {
+        return absent;
+    };
+    match image.tag(id) {
+        Some(tag) => K::decode(tag, scale),
+        None => K::decode(
+            &Tag {
+                value: 0.0,
+                raw: 0,
+                quality: Quality::CommLost,
+                time_ns: 0,
+            },
+            scale,
+        ),
+    }
+}

@@ -1,0 +1,90 @@
+//! The kinds of the description: each says how it is declared in the io_map and, for
+//! inputs, how a tag is decoded.
+
+use super::{Signal, SignalKind};
+use crate::image::Tag;
+
+/// A kind of signal.
+pub trait Kind {
+    /// Its kind in [`super::SIGNALS`].
+    const KIND: SignalKind;
+}
+
+/// An input kind: how a tag becomes a value.
+pub trait Decode: Kind {
+    /// The decoded value.
+    type Value: Copy + Default;
+    /// Decode `tag` (of a signal whose io_map scale is `scale`).
+    fn decode(tag: &Tag, scale: f64) -> Signal<Self::Value>;
+}
+
+/// A bit: `raw != 0`.
+#[derive(Debug)]
+pub struct Bit;
+/// A number in engineering units; not good when non-finite.
+#[derive(Debug)]
+pub struct Number;
+/// A wrapping counter: raw counts and scale.
+#[derive(Debug)]
+pub struct Counter;
+/// Bit `N` of a status word (read as a number).
+#[derive(Debug)]
+pub struct StatusBit<const N: u32>;
+
+impl Kind for Bit {
+    const KIND: SignalKind = SignalKind::Bit;
+}
+impl Kind for Number {
+    const KIND: SignalKind = SignalKind::Number;
+}
+impl Kind for Counter {
+    const KIND: SignalKind = SignalKind::Counter;
+}
+impl<const N: u32> Kind for StatusBit<N> {
+    const KIND: SignalKind = SignalKind::StatusBit(N);
+}
+
+impl Decode for Bit {
+    type Value = bool;
+    fn decode(tag: &Tag, _scale: f64) -> Signal<bool> {
+        Signal {
+            value: tag.raw != 0,
+            good: tag.quality.is_good(),
+        }
+    }
+}
+
+impl Decode for Number {
+    type Value = f64;
+    fn decode(tag: &Tag, _scale: f64) -> Signal<f64> {
+        Signal {
+            value: tag.value,
+            good: tag.quality.is_good() && tag.value.is_finite(),
+        }
+    }
+}
+
+impl Decode for Counter {
+    type Value = super::Counter;
+    fn decode(tag: &Tag, scale: f64) -> Signal<super::Counter> {
+        Signal {
+            value: super::Counter {
+                raw: tag.raw,
+                scale,
+            },
+            good: tag.quality.is_good(),
+        }
+    }
+}
+
+impl<const N: u32> Decode for StatusBit<N> {
+    type Value = bool;
+    fn decode(tag: &Tag, _scale: f64) -> Signal<bool> {
+        // A bit beyond the 32 of the raw value is never set.
+        let mask = 1u32.checked_shl(N).unwrap_or(0);
+        Signal {
+            value: tag.raw & mask != 0,
+            good: tag.quality.is_good(),
+        }
+    }
+}

@@ -1,0 +1,196 @@
+//! The process image of the control program: every signal it reads or writes, described once
+//! (the `process_image!` invocation below), and everything that follows from the description.
+//!
+//! Each signal states its field (where the control program sees it), its io_map name, its
+//! kind ([`kind`]: bit, number, wrapping counter, a bit of a status word), its class
+//! ([`Class`]) and its doc. Generated from that one list:
+//!
+//! - [`SIGNALS`]: the table of every signal ([`SignalSpec`]), for tools and tests;
+//! - [`required_signals`]: what [`IoMap::load`] must find for a clock;
+//! - [`ProcessInputs`] (with the counter group [`MeterCounters`]): the typed inputs of one
+//!   scan; [`ProcessInputs::all_good`] and [`ProcessInputs::distrust`];
+//! - [`Binding`]: the signals resolved once in a map (each checked for its kind and
+//!   direction), decoding of the image into [`ProcessInputs`] ([`Binding::decode`]) and the
+//!   typed output handles ([`Outputs`]).
+//!
+//! Adding a signal is one line in the description (with its doc); a field of the control
+//! program then exists, is decoded, distrusted on comm loss and counted in `all_good`.
+//!
+//! Classes:
+//! - **required**: the control program cannot run without it; a map without it is refused.
+//! - **optional**: used when mapped. Unmapped, it reads as the value after `else` (which an
+//!   optional signal must have: the description does not compile without it), good: what
+//!   the program assumes without the signal. A signal with no such value takes a kind whose
+//!   value can say "unavailable".
+//! - **reported**: only reported (evaluation), never a reason to distrust a scan: its quality
+//!   is left out of [`ProcessInputs::all_good`] and of its group's flag. Unmapped, it reads as
+//!   the value after `else`, or as not good.
+//! - **lockstep**: required by the clocks that step the device (lockstep, virtual); a realtime
+//!   scan never writes it.
+//!
+//! Quality: an input's `good` is true only when its tag is Good (and, for a number, finite);
+//! a counter group is good when every member that the control program uses is. On comm loss
+//! the scan distrusts every input, whatever it read ([`ProcessInputs::distrust`]).
+//!
+//! Guarantees: decoding and output encoding allocate nothing and never panic; binding (once,
+//! at construction) allocates only its error messages.
+
+#[macro_use]
+mod macros;
+mod bind;
+pub mod kind;
+mod signal;
+
+use serde::{Deserialize, Serialize};
+
+use crate::image::Image;
+use crate::io_map::{Access, IoMap, Kind, Required};
+pub use bind::BindError;
+use bind::{Input, find, input, need, read};
+pub use signal::{BitOutput, Class, Counter, NumberOutput, Signal, SignalKind, SignalSpec};
+
+// The description. Each signal: `field: kind [= "io_map name"], class [else value];` — the
+// io_map name when it is not the field's, the value an unmapped signal reads (good) after
+// `else`; the doc comment above it is the field's doc and the signal's doc in `SIGNALS`.
+process_image! {
+    inputs {
+        /// Buffer 1 (container) below its empty switch.
+        buffer_1_empty: Bit, Required;
+        /// Buffer 1 at or above its full switch.
+        buffer_1_full: Bit, Required;
+        /// Buffer 2 below its empty switch.
+        buffer_2_empty: Bit, Required;
+        /// Buffer 2 at or above its full switch.
+        buffer_2_full: Bit, Required;
+        /// Dosing buffer 3 below its empty switch.
+        buffer_3_empty: Bit, Required;
+        /// Dosing buffer 3 at or above its full switch.
+        buffer_3_full: Bit, Required;
+        /// Mini hopper 1 overflow switch.
+        mini_hopper_1_overflow: Bit, Required;
+        /// Mini hopper 2 overflow switch.
+        mini_hopper_2_overflow: Bit, Required;
+        /// Mini hopper 1 level (%).
+        mini_hopper_1_level_pct: Number = "mini_hopper_1_level", Required;
+        /// Mini hopper 2 level (%).
+        mini_hopper_2_level_pct: Number = "mini_hopper_2_level", Required;
+        /// Buffer 1 level (%).
+        buffer_1_level_pct: Number = "buffer_1_level", Required;
+        /// Buffer 2 level (%).
+        buffer_2_level_pct: Number = "buffer_2_level", Required;
+        /// Dosing buffer 3 weight (kg).
+        buffer_3_weight_kg: Number = "buffer_3_weight", Required;
+        /// The device's heartbeat watchdog has tripped (its actuators are forced off).
+        /// Unmapped: never tripped.
+        watchdog_tripped: Bit, Optional else false;
+    }
+    groups {
+        /// The device's energy (J) and volume (L) counters (raw, wrapping), as read in one
+        /// scan; good when every counter the control program uses is.
+        meters: MeterCounters {
+            /// Belt conveyor electrical energy.
+            energy_belt_conveyor: Counter, Required;
+            /// Vibration conveyor electrical energy.
+            energy_vibration_conveyor: Counter, Required;
+            /// Vacuum pump 1 electrical energy.
+            energy_vacuum_pump_1: Counter, Required;
+            /// Vacuum pump 2 electrical energy.
+            energy_vacuum_pump_2: Counter, Required;
+            /// Rotary feeder electrical energy.
+            energy_rotary_feeder: Counter, Required;
+            /// Vibration conveyor instrument air (electrical equivalent).
+            air_energy_vibration_conveyor: Counter, Required;
+            /// Vacuum pump 1 instrument air (electrical equivalent).
+            air_energy_vacuum_pump_1: Counter, Required;
+            /// Vacuum pump 2 instrument air (electrical equivalent).
+            air_energy_vacuum_pump_2: Counter, Required;
+            /// Total counted energy (electrical, plus air when the device counts it).
+            energy_total: Counter, Required;
+            /// Volume delivered by the rotary feeder.
+            volume_delivered: Counter, Required;
+            /// Volume spilled, all elements.
+            volume_spilled: Counter, Required;
+            /// Demand shortfall.
+            volume_shortfall: Counter, Required;
+            /// Volume supplied into buffer 1.
+            volume_supplied: Counter, Required;
+            /// The device counts instrument air in its total (status word, bit 2).
+            /// Unmapped: air is taken as not counted.
+            air_counted: StatusBit<2> = "status", Optional else false;
+        }
+    }
+    outputs {
+        /// Vacuum pump 1 on.
+        vacuum_pump_1_on: Bit, Required;
+        /// Vibration conveyor on.
+        vibration_conveyor_on: Bit, Required;
+        /// Vacuum pump 2 on.
+        vacuum_pump_2_on: Bit, Required;
+        /// Belt conveyor speed setpoint (rpm); 0 = off.
+        belt_conveyor_speed_setpoint: Number, Required;
+        /// The scan counter the device's watchdog watches: written every scan.
+        heartbeat: Number, Required;
+        /// Integration steps the device makes before it answers (lockstep and virtual
+        /// clocks): written on demand before each scan's read, never with the cyclic outputs
+        /// (a realtime device refuses a write that includes it).
+        step: Number, Lockstep;
+    }
+}
+
+/// The process image resolved in one map: the inputs' ids (with their scales) and the typed
+/// output handles. Built once ([`Binding::bind`]); decoding through it allocates nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Binding {
+    inputs: InputIds,
+    outputs: Outputs,
+}
+
+impl Binding {
+    /// The typed output handles.
+    pub fn outputs(&self) -> &Outputs {
+        &self.outputs
+    }
+}
+
+/// How many signals a map must have, for a clock that steps the device or not.
+const fn required_count(stepping: bool) -> usize {
+    let mut n = 0;
+    let mut i = 0;
+    while i < SIGNALS.len() {
+        n += SIGNALS[i].class.is_required(stepping) as usize;
+        i += 1;
+    }
+    n
+}
+
+/// The signals a map must have, in description order (`N` from [`required_count`]).
+const fn required_list<const N: usize>(stepping: bool) -> [Required<'static>; N] {
+    let mut out = [Required {
+        name: "",
+        kind: Kind::Bit,
+        access: Access::Read,
+    }; N];
+    let (mut i, mut k) = (0, 0);
+    while i < SIGNALS.len() {
+        if SIGNALS[i].class.is_required(stepping) {
+            out[k] = SIGNALS[i].required();
+            k += 1;
+        }
+        i += 1;
+    }
+    out
+}
+
+const REQUIRED_REALTIME: [Required<'static>; required_count(false)] = required_list(false);
+const REQUIRED_STEPPING: [Required<'static>; required_count(true)] = required_list(true);
+
+/// The signals a map must have for the control program (pass to [`IoMap::load`]): the
+/// required ones, and the lockstep ones when the clock steps the device (lockstep, virtual;
+/// see [`crate::scan::Clock::steps`]).
+pub const fn required_signals(stepping: bool) -> &'static [Required<'static>] {
+    if stepping {
+        &REQUIRED_STEPPING
+    } else {
+        &REQUIRED_REALTIME
+    }
+}
