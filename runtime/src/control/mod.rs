@@ -15,7 +15,13 @@
 //!    cycle is on for its priming time, then off while its flap discharges);
 //! 3. every scan the [`interlock`]s have the last word, whatever the controller
 //!    (paper section 5.1: "interlocks to avoid buffer overflows are implemented at the basic
-//!    PLC level"); the sequence is told what was applied.
+//!    PLC level"); the sequence is told what was applied;
+//! 4. every scan each pump's cycle is measured ([`PumpCycle`]: on-time, energy, litres).
+//!
+//! Modules: the controllers [`paper_baseline`], [`rule`] and [`learned`] (with [`retained`],
+//! its weights kept on disk); [`sequence`]; [`interlock`]; the plant's constants
+//! ([`PlantConstants`]) and the pump-cycle measurement ([`PumpCycle`]) in private modules
+//! re-exported here.
 //!
 //! Guarantees: nothing here reads a clock (plant time is passed in), allocates, logs or
 //! panics; a non-finite or out-of-range action is sanitised before it reaches the sequence.
@@ -29,16 +35,21 @@
 pub mod interlock;
 pub mod learned;
 pub mod paper_baseline;
+mod plant;
+mod pump_cycle;
 pub mod retained;
 pub mod rule;
 pub mod sequence;
 
 use serde::{Deserialize, Serialize};
 
-use crate::episode::{MeterCounters, RewardWeights};
+use crate::episode::RewardWeights;
 pub use crate::process::{ProcessInputs, Signal};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
 pub use paper_baseline::{PaperBaseline, PaperBaselineConfig};
+pub use plant::{BeltConstants, PlantConstants, PumpConstants};
+use pump_cycle::CycleMeter;
+pub use pump_cycle::{PumpCycle, PumpCycleTotals};
 pub use rule::{Rule, RuleConfig};
 pub use sequence::{PumpPhase, Sequence};
 
@@ -152,210 +163,6 @@ pub struct AppliedAction {
     pub priming_took_effect: [bool; 2],
 }
 
-/// One finished vacuum pump cycle, measured by the control program from its own inputs: the
-/// pump's energy meter and the level of the buffer it discharges into. This is what a
-/// control engineer would log per cycle, and what a priming time is judged by (J/L).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct PumpCycle {
-    /// On-time the cycle got (s).
-    pub on_s: f64,
-    /// The pump's energy over the cycle (kJ; instrument air included when the device counts
-    /// it, as in the reward).
-    pub energy_kj: f64,
-    /// Litres it discharged: the rise of the downstream buffer (pump 1: buffer 2 level;
-    /// pump 2: dosing buffer 3 weight ÷ bulk density) over the discharge, plus that buffer's
-    /// outflow over the same time: the time its outflow ran (vibration conveyor applied on;
-    /// the rotary feeder always) at the rate the buffer fell per second of outflow while the
-    /// pump was on (nothing else feeds it then). Can read slightly negative on a noisy level.
-    pub volume_l: f64,
-    /// Plant time the discharge was complete (s).
-    pub at_s: f64,
-    /// Every input the measurement used was good.
-    pub good: bool,
-    /// An interlock switched the pump off before its priming time was up: the cycle says
-    /// what the interlock did, not what the priming time would have given.
-    pub cut_short: bool,
-}
-
-/// One pump's cycles over a run, as the control program measured them ([`PumpCycle`]).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct PumpCycleTotals {
-    /// Cycles measured to the end of their discharge.
-    pub cycles: u64,
-    /// Of which an interlock cut short.
-    pub cut_short: u64,
-    /// Of which a reading was not good (not in the sums below).
-    pub not_good: u64,
-    /// Sum of the good cycles' on-times (s).
-    pub on_s: f64,
-    /// Sum of the good cycles' energy (kJ).
-    pub energy_kj: f64,
-    /// Sum of the litres the good cycles discharged.
-    pub volume_l: f64,
-}
-
-impl PumpCycleTotals {
-    fn add(&mut self, c: &PumpCycle) {
-        self.cycles += 1;
-        self.cut_short += u64::from(c.cut_short);
-        if c.good {
-            self.on_s += c.on_s;
-            self.energy_kj += c.energy_kj;
-            self.volume_l += c.volume_l;
-        } else {
-            self.not_good += 1;
-        }
-    }
-
-    /// Mean on-time of the good cycles (s).
-    pub fn mean_on_s(&self) -> Option<f64> {
-        let n = self.cycles - self.not_good;
-        (n > 0).then(|| self.on_s / n as f64)
-    }
-
-    /// Energy per litre over the good cycles (J/L).
-    pub fn j_per_l(&self) -> Option<f64> {
-        (self.volume_l > 1e-3).then(|| 1000.0 * self.energy_kj / self.volume_l)
-    }
-}
-
-/// Measures the pump cycles, scan by scan (see [`PumpCycle`]).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-enum CycleMeter {
-    #[default]
-    Idle,
-    On {
-        since_s: f64,
-        last_s: f64,
-        meters: Option<MeterCounters>,
-        level_l: Option<f64>,
-        /// Time the downstream buffer's outflow ran while the pump was on (s).
-        drain_s: f64,
-    },
-    Discharging {
-        since_s: f64,
-        off_s: f64,
-        last_s: f64,
-        until_s: f64,
-        energy_kj: Option<f64>,
-        level_off_l: Option<f64>,
-        outflow_l_per_s: Option<f64>,
-        /// Time the outflow ran during the discharge (s).
-        drain_s: f64,
-        cut_short: bool,
-    },
-}
-
-impl CycleMeter {
-    /// Advance by one scan. `started` / `ended` are this scan's sequence events (`forced`: the
-    /// end was an interlock's); `level_l`
-    /// (the downstream buffer's litres) and `meters` are as read this scan; `drain_on` says
-    /// whether the downstream buffer's outflow ran over the previous scan (vibration conveyor
-    /// applied on for buffer 2; the demand's rotary feeder, always, for buffer 3); `energy_kj`
-    /// gives the pump's energy between two readings. Returns a cycle whose discharge
-    /// completed this scan.
-    #[allow(clippy::too_many_arguments)]
-    fn scan(
-        &mut self,
-        now_s: f64,
-        started: bool,
-        ended: Option<f64>,
-        forced: bool,
-        discharge_s: f64,
-        meters: Option<MeterCounters>,
-        level_l: Option<f64>,
-        drain_on: bool,
-        energy_kj: impl Fn(&MeterCounters, &MeterCounters) -> f64,
-    ) -> Option<PumpCycle> {
-        let mut done = None;
-        match self {
-            CycleMeter::On {
-                last_s, drain_s, ..
-            }
-            | CycleMeter::Discharging {
-                last_s, drain_s, ..
-            } => {
-                if drain_on {
-                    *drain_s += (now_s - *last_s).max(0.0);
-                }
-                *last_s = now_s;
-            }
-            CycleMeter::Idle => {}
-        }
-        if let CycleMeter::Discharging {
-            since_s,
-            off_s,
-            until_s,
-            energy_kj: e,
-            level_off_l,
-            outflow_l_per_s,
-            drain_s,
-            cut_short,
-            ..
-        } = *self
-            && now_s + 1e-9 >= until_s
-        {
-            let volume = match (level_l, level_off_l, outflow_l_per_s) {
-                (Some(after), Some(off), Some(rate)) => Some(after - off + rate * drain_s),
-                _ => None,
-            };
-            done = Some(PumpCycle {
-                on_s: off_s - since_s,
-                energy_kj: e.unwrap_or(0.0),
-                volume_l: volume.unwrap_or(0.0),
-                at_s: now_s,
-                good: e.is_some() && volume.is_some(),
-                cut_short,
-            });
-            *self = CycleMeter::Idle;
-        }
-        if let (
-            Some(_),
-            CycleMeter::On {
-                since_s,
-                meters: m0,
-                level_l: l0,
-                drain_s,
-                ..
-            },
-        ) = (ended, *self)
-        {
-            let energy = match (meters, m0) {
-                (Some(m1), Some(m0)) => Some(energy_kj(&m1, &m0)),
-                _ => None,
-            };
-            // Nothing feeds the downstream buffer while its pump holds its load, so its fall
-            // over the on-time is its outflow, at this rate while the outflow runs.
-            let rate = match (level_l, l0) {
-                (Some(l1), Some(l0)) if drain_s > 0.0 => Some(((l0 - l1) / drain_s).max(0.0)),
-                (Some(_), Some(_)) => Some(0.0),
-                _ => None,
-            };
-            *self = CycleMeter::Discharging {
-                since_s,
-                off_s: now_s,
-                last_s: now_s,
-                until_s: now_s + discharge_s,
-                energy_kj: energy,
-                level_off_l: level_l,
-                outflow_l_per_s: rate,
-                drain_s: 0.0,
-                cut_short: forced,
-            };
-        }
-        if started {
-            *self = CycleMeter::On {
-                since_s: now_s,
-                last_s: now_s,
-                meters,
-                level_l,
-                drain_s: 0.0,
-            };
-        }
-        done
-    }
-}
-
 /// What a controller is told about the decision period that just ended.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PeriodOutcome {
@@ -410,181 +217,6 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
     fn episode_end(&mut self, episode: &crate::episode::EpisodeRecord) {
         (**self).episode_end(episode)
-    }
-}
-
-/// The runtime's knowledge of one vacuum pump (used by `rule` and the interlocks).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PumpConstants {
-    /// Evacuation time after switch-on before conveying starts (s).
-    pub evacuation_s: f64,
-    /// Average conveying rate over the conveying phase (L/s).
-    pub average_flow_l_per_s: f64,
-    /// On-time after which the internal container is full: the full useful on-time (s).
-    pub full_after_s: f64,
-    /// Upper bound of the internal container's volume (L), with margin.
-    pub capacity_l: f64,
-    /// Upper bound of the conveying rate factor (drift margin, 1.3 = 30 % faster).
-    pub flow_margin: f64,
-    /// Longest priming time a decision may ask for (s).
-    pub max_on_s: f64,
-}
-
-impl PumpConstants {
-    /// Nominal volume a full cycle moves (L): average rate × conveying time.
-    pub fn nominal_load_l(&self) -> f64 {
-        self.average_flow_l_per_s * (self.full_after_s - self.evacuation_s).max(0.0)
-    }
-
-    /// Upper bound of the container's content after `on_s` seconds on (L).
-    ///
-    /// The conveying flow rises over the conveying phase (paper section 5.2: "follows a
-    /// polynomial function until the buffer in the vacuum pump is full"), so the average rate
-    /// times the conveying time bounds the content from above at every on-time; the drift
-    /// margin and the container capacity cap it.
-    pub fn load_bound_l(&self, on_s: f64) -> f64 {
-        let conveying = (on_s - self.evacuation_s).max(0.0);
-        (self.flow_margin * self.average_flow_l_per_s * conveying).min(self.capacity_l)
-    }
-}
-
-/// The runtime's knowledge of the belt conveyor.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BeltConstants {
-    /// Minimum running speed (rpm).
-    pub min_rpm: f64,
-    /// Maximum speed (rpm).
-    pub max_rpm: f64,
-    /// Flow per rpm (L/s per rpm), α_bc of eq. 26.
-    pub l_per_s_per_rpm: f64,
-    /// Electrical power at minimum speed (W).
-    pub min_power_w: f64,
-    /// Electrical power at maximum speed (W), linear in between.
-    pub max_power_w: f64,
-}
-
-impl BeltConstants {
-    /// A requested speed as a setpoint: 0 (off) when below the minimum running speed or not
-    /// finite, otherwise clamped to the maximum.
-    pub fn command_rpm(&self, rpm: f64) -> f64 {
-        if !rpm.is_finite() || rpm < self.min_rpm {
-            0.0
-        } else {
-            rpm.min(self.max_rpm)
-        }
-    }
-
-    /// Specific energy at a running speed (J/L): power / flow (eq. 26, 31).
-    pub fn specific_energy_j_per_l(&self, rpm: f64) -> f64 {
-        let span = (self.max_rpm - self.min_rpm).max(f64::MIN_POSITIVE);
-        let power = self.min_power_w
-            + (self.max_power_w - self.min_power_w) * ((rpm - self.min_rpm) / span);
-        power / (self.l_per_s_per_rpm * rpm).max(f64::MIN_POSITIVE)
-    }
-
-    /// The running speed with the lowest specific energy, searched over the range in 1 rpm
-    /// steps (the published linear power and flow make it the maximum speed).
-    pub fn most_efficient_rpm(&self) -> f64 {
-        let mut best = self.max_rpm;
-        let mut best_e = self.specific_energy_j_per_l(best);
-        let mut rpm = self.min_rpm;
-        while rpm < self.max_rpm {
-            let e = self.specific_energy_j_per_l(rpm);
-            if e < best_e {
-                best = rpm;
-                best_e = e;
-            }
-            rpm += 1.0;
-        }
-        best
-    }
-}
-
-/// What the runtime knows of the plant: the lab plant's published figures (paper section 5,
-/// Table 1); a real plant's engineer edits them. Used by `rule` (tuning) and by the
-/// interlocks (volume reasoning); the learner is never given them.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlantConstants {
-    /// Buffer 2 and dosing buffer 3 volume (L).
-    pub buffer_volume_l: f64,
-    /// Buffer full switch level (% of volume).
-    pub buffer_full_switch_pct: f64,
-    /// Buffer empty switch level (% of volume).
-    pub buffer_empty_switch_pct: f64,
-    /// Mini hopper volume (L).
-    pub mini_hopper_volume_l: f64,
-    /// Bulk density of the good (kg/L), to turn the dosing buffer's weight into volume.
-    pub bulk_density_kg_per_l: f64,
-    /// Belt conveyor.
-    pub belt_conveyor: BeltConstants,
-    /// Vibration conveyor flow while on (L/s).
-    pub vibration_conveyor_l_per_s: f64,
-    /// Vacuum pump 1 (mini hopper 1 -> buffer 2).
-    pub vacuum_pump_1: PumpConstants,
-    /// Vacuum pump 2 (mini hopper 2 -> dosing buffer 3).
-    pub vacuum_pump_2: PumpConstants,
-    /// Off time after a pump cycle for its flap to discharge before the next start (s).
-    pub discharge_s: f64,
-}
-
-impl Default for PlantConstants {
-    fn default() -> Self {
-        PlantConstants {
-            buffer_volume_l: 17.42,
-            buffer_full_switch_pct: 80.0,
-            buffer_empty_switch_pct: 20.0,
-            mini_hopper_volume_l: 9.1,
-            // Assumed (plastic granulate); the simulator's default too.
-            bulk_density_kg_per_l: 0.6,
-            belt_conveyor: BeltConstants {
-                min_rpm: 450.0,
-                max_rpm: 1850.0,
-                l_per_s_per_rpm: 0.01 / 60.0,
-                min_power_w: 40.0,
-                max_power_w: 50.5,
-            },
-            vibration_conveyor_l_per_s: 0.40,
-            // Nominal load 0.53 L/s × (4.575 − 0.567) s = 2.124 L; bound 2.2 L.
-            vacuum_pump_1: PumpConstants {
-                evacuation_s: 0.567,
-                average_flow_l_per_s: 0.53,
-                full_after_s: 4.575,
-                capacity_l: 2.2,
-                flow_margin: 1.3,
-                // The priming timer's setpoint range, not the pump's full time: a range that
-                // ends at the optimum would hand it to the learner (README, "How the priming
-                // times are learned"). 15 s holds either pump's full cycle with margin, also
-                // pump 2's 11.1 s when it conveys 30 % slower.
-                max_on_s: 15.0,
-            },
-            // Nominal load 0.373 L/s × (9.5 − 0.979) s = 3.178 L; bound 3.5 L.
-            vacuum_pump_2: PumpConstants {
-                evacuation_s: 0.979,
-                average_flow_l_per_s: 0.373,
-                full_after_s: 9.5,
-                capacity_l: 3.5,
-                flow_margin: 1.3,
-                max_on_s: 15.0,
-            },
-            // Assumed flap time; the simulator discharges at switch-off.
-            discharge_s: 0.5,
-        }
-    }
-}
-
-impl PlantConstants {
-    /// Volume above the full switch (L): the room a buffer surely has while its full switch
-    /// is off (17.42 L × 20 % = 3.484 L for the lab plant).
-    pub fn room_above_full_switch_l(&self) -> f64 {
-        self.buffer_volume_l * (1.0 - self.buffer_full_switch_pct / 100.0)
-    }
-
-    /// A mini hopper level (%) as litres.
-    pub fn mini_hopper_l(&self, level_pct: f64) -> f64 {
-        self.mini_hopper_volume_l * level_pct / 100.0
     }
 }
 
