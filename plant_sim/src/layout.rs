@@ -3,7 +3,7 @@
 //! Like a real device, the simulator owns this layout; the runtime only knows it through
 //! `io_map.toml`, which a test proves agrees with [`LAYOUT`]. Addresses are the 0-based
 //! protocol addresses of the Modbus Application Protocol Specification V1.1b3 (section 4.4);
-//! the 1-based "0xxxx/1xxxx/3xxxx/4xxxx" notation is derived by [`Register::notation`].
+//! the 1-based "0xxxx/1xxxx/3xxxx/4xxxx" notation is derived by [`notation`].
 //!
 //! 32-bit values occupy two consecutive registers, high word first ([`WordOrder::Big`]).
 //! Energy and volume counters are unsigned and wrap modulo 2^32 like real energy meters:
@@ -13,7 +13,7 @@
 //! (every address below [`table_len`] belongs to an entry, so the device may treat "inside the
 //! table" as "mapped"), every entry's span fits in the 16-bit address space, and only coils
 //! and holding registers are writable. [`device_manual_table`] prints this layout; the repo's
-//! `io_map.toml` is proved to agree with it by `tests/io_map_agrees.rs`.
+//! `io_map.toml` is proved to agree with it by the root package's `tests/io_map_agrees.rs`.
 //!
 //! Encoding notes: the status word's bits are in [`status`]; `heartbeat_age` (IR 13) is the
 //! plant time since the HEARTBEAT holding register last changed, so a client can see how close
@@ -70,6 +70,16 @@ impl Table {
         Table::InputRegister,
         Table::HoldingRegister,
     ];
+}
+
+/// The 1-based notation of a 0-based address, as PLC manuals print it: the table's digit,
+/// then address + 1 (spec section 4.4: "element X is addressed X-1") in four digits, or in
+/// five once address + 1 no longer fits in four (addresses above 9998: `410000`, never the
+/// `50000` of digit × 10000 + address + 1, which would read as a fifth table).
+pub fn notation(table: Table, address: u16) -> String {
+    let number = u32::from(address) + 1;
+    let width = if number > 9_999 { 5 } else { 4 };
+    format!("{}{number:0width$}", table.notation_prefix())
 }
 
 /// The data type of a register entry.
@@ -130,8 +140,8 @@ pub struct Register {
 
 impl Register {
     /// The 1-based notation of the first entry, e.g. `40001` for holding register 0.
-    pub fn notation(&self) -> u32 {
-        self.table.notation_prefix() * 10_000 + u32::from(self.address) + 1
+    pub fn notation(&self) -> String {
+        notation(self.table, self.address)
     }
 
     /// Whether a Modbus client may write this entry.
@@ -751,13 +761,12 @@ pub fn device_manual_table() -> String {
     let rows: Vec<[String; 9]> = LAYOUT
         .iter()
         .map(|r| {
-            let (address, notation) = if r.data_type.width() == 1 {
-                (r.address.to_string(), format!("{:05}", r.notation()))
+            let (address, one_based) = if r.data_type.width() == 1 {
+                (r.address.to_string(), r.notation())
             } else {
-                let last = r.notation() + u32::from(r.data_type.width() - 1);
                 (
                     format!("{}-{}", r.address, r.last_address()),
-                    format!("{:05}-{:05}", r.notation(), last),
+                    format!("{}-{}", r.notation(), notation(r.table, r.last_address())),
                 )
             };
             let ty = match r.data_type {
@@ -766,7 +775,7 @@ pub fn device_manual_table() -> String {
             };
             [
                 address,
-                notation,
+                one_based,
                 r.table.name().to_string(),
                 r.name.to_string(),
                 ty,
@@ -897,33 +906,58 @@ mod tests {
                 "vacuum_pump_2_on",
                 Table::Coil,
                 coil::VACUUM_PUMP_2_ON,
-                3u32,
+                "00003",
             ),
             (
                 "watchdog_tripped",
                 Table::DiscreteInput,
                 discrete_input::WATCHDOG_TRIPPED,
-                10_009,
+                "10009",
             ),
             (
                 "energy_total",
                 Table::InputRegister,
                 input_register::ENERGY_TOTAL,
-                30_033,
+                "30033",
             ),
             (
                 "step",
                 Table::HoldingRegister,
                 holding_register::STEP,
-                40_003,
+                "40003",
             ),
         ];
         for (name, table, addr, notation) in cases {
             let r = by_name(name).unwrap();
             assert_eq!(
-                (r.table, r.address, r.notation()),
+                (r.table, r.address, r.notation().as_str()),
                 (table, addr, notation),
                 "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn notation_takes_five_digits_then_six_above_address_9998() {
+        let cases = [
+            (Table::Coil, 0, "00001"),
+            (Table::Coil, 9_998, "09999"),
+            (Table::Coil, 9_999, "010000"),
+            (Table::DiscreteInput, 8, "10009"),
+            (Table::DiscreteInput, 65_535, "165536"),
+            (Table::InputRegister, 32, "30033"),
+            (Table::InputRegister, 9_999, "310000"),
+            (Table::HoldingRegister, 0, "40001"),
+            (Table::HoldingRegister, 9_998, "49999"),
+            (Table::HoldingRegister, 9_999, "410000"),
+            (Table::HoldingRegister, 65_535, "465536"),
+        ];
+        for (table, address, expected) in cases {
+            assert_eq!(
+                notation(table, address),
+                expected,
+                "{} {address}",
+                table.name()
             );
         }
     }

@@ -6,6 +6,7 @@ pub mod control;
 pub mod episode;
 pub mod image;
 pub mod io_map;
+pub mod modbus;
 pub mod os;
 pub mod plan;
 pub mod retain;

@@ -1,6 +1,6 @@
 //! The request plan: which Modbus requests one scan makes, computed once at load.
 //!
-//! Coalescing (issue 4, "Transports"): the signals of each table are sorted by address and
+//! Coalescing: the signals of each table are sorted by address and
 //! grouped greedily into runs; a run becomes one request. A read run may bridge up to
 //! `[device] max_gap` unmapped addresses; a write run never bridges a gap (it would overwrite
 //! registers the map does not own). A run is split so that no request exceeds the spec's
@@ -19,8 +19,8 @@
 
 use std::ops::Range;
 
-use crate::io_map::{Access, IoMap, SignalId, Table};
-use crate::transport::FunctionCode;
+use crate::io_map::{Access, IoMap, SignalId};
+use crate::modbus::{FunctionCode, Table};
 
 /// One planned request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -111,22 +111,15 @@ impl Plan {
                 .filter(|&id| map[id].table == table && map[id].access == Access::Read)
                 .collect();
             ids.sort_by_key(|&id| map[id].address);
-            let function = match table {
-                Table::Coil => FunctionCode::ReadCoils,
-                Table::DiscreteInput => FunctionCode::ReadDiscreteInputs,
-                Table::InputRegister => FunctionCode::ReadInputRegisters,
-                Table::HoldingRegister => FunctionCode::ReadHoldingRegisters,
-            };
+            let function = FunctionCode::read(table);
             for run in runs(map, &ids, max_gap, function.max_quantity()) {
                 let r = plan.add(map, function, table, run);
                 plan.reads.push(r);
             }
         }
-        for table in [Table::Coil, Table::HoldingRegister] {
-            let function = if table == Table::Coil {
-                FunctionCode::WriteMultipleCoils
-            } else {
-                FunctionCode::WriteMultipleRegisters
+        for table in Table::ALL {
+            let Some(function) = FunctionCode::write_multiple(table) else {
+                continue; // a read-only table
             };
             let mut ids: Vec<SignalId> = map
                 .ids()
@@ -147,10 +140,9 @@ impl Plan {
                 continue; // named twice
             }
             let sig = &map[id];
-            let function = if sig.table == Table::Coil {
-                FunctionCode::WriteMultipleCoils
-            } else {
-                FunctionCode::WriteMultipleRegisters
+            // A validated map has outputs on writable tables only (spec 4.3).
+            let Some(function) = FunctionCode::write_multiple(sig.table) else {
+                return Err(PlanError::NotAnOutput(sig.name.clone()));
             };
             let span = sig.span();
             let run = Run {

@@ -9,7 +9,7 @@ use super::{
     BitTable, ExceptionCode, FunctionCode, Link, RegisterTable, Transport, TransportCounters,
     TransportError, check_request,
 };
-use crate::io_map::{IoMap, Table};
+use crate::modbus::TABLE_ENTRIES;
 
 /// Four Modbus tables in memory.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -24,40 +24,22 @@ pub struct MemoryBank {
 
 impl MemoryBank {
     /// A bank with the given table sizes (entries, each capped at the 65536 addresses of a
-    /// table), all zero / off.
+    /// table), all zero / off. [`MemoryBank::for_map`] (with the I/O map
+    /// in [`crate::io_map`]) sizes one for a map.
     pub fn new(
         coils: usize,
         discrete_inputs: usize,
         input_registers: usize,
         holding_registers: usize,
     ) -> Self {
-        const SPACE: usize = 1 << 16;
         MemoryBank {
-            coils: vec![false; coils.min(SPACE)],
-            discrete_inputs: vec![false; discrete_inputs.min(SPACE)],
-            input_registers: vec![0; input_registers.min(SPACE)],
-            holding_registers: vec![0; holding_registers.min(SPACE)],
+            coils: vec![false; coils.min(TABLE_ENTRIES)],
+            discrete_inputs: vec![false; discrete_inputs.min(TABLE_ENTRIES)],
+            input_registers: vec![0; input_registers.min(TABLE_ENTRIES)],
+            holding_registers: vec![0; holding_registers.min(TABLE_ENTRIES)],
             connected: true,
             counters: TransportCounters::default(),
         }
-    }
-
-    /// A bank just large enough for every signal of `map`.
-    pub fn for_map(map: &IoMap) -> Self {
-        let len = |table: Table| {
-            map.signals()
-                .iter()
-                .filter(|s| s.table == table)
-                .map(|s| s.span().end as usize)
-                .max()
-                .unwrap_or(0)
-        };
-        MemoryBank::new(
-            len(Table::Coil),
-            len(Table::DiscreteInput),
-            len(Table::InputRegister),
-            len(Table::HoldingRegister),
-        )
     }
 
     /// The coils.

@@ -10,229 +10,27 @@
 //! Specification V1.1b3 section 7); every other variant means no valid answer arrived
 //! ([`TransportError::is_comm_failure`]).
 //!
-//! Quantity limits (spec section 6): read coils / discrete inputs 1..=2000 (FC 1, 2), read
-//! registers 1..=125 (FC 3, 4), write multiple coils 1..=1968 (FC 15), write multiple
-//! registers 1..=123 (FC 16). Implementations refuse requests outside them with
-//! [`TransportError::InvalidRequest`] before anything goes on the wire.
+//! Quantity limits (spec section 6, [`FunctionCode::checked_quantity`]): read coils / discrete
+//! inputs 1..=2000 (FC 1, 2), read registers 1..=125 (FC 3, 4), write multiple coils 1..=1968
+//! (FC 15), write multiple registers 1..=123 (FC 16), and never past address 65535.
+//! Implementations refuse requests outside them with [`TransportError::InvalidRequest`] before
+//! anything goes on the wire.
+//!
+//! The protocol's own vocabulary (tables, function and exception codes) lives in
+//! [`crate::modbus`] and is re-exported here, as the trait's signatures use it; this module
+//! knows nothing of the I/O map.
 //!
 //! The trait is object safe (`&mut dyn Transport` works) so the root package can implement it
 //! for the simulator's in-process device.
 
-use std::fmt;
 use std::io;
-
-use crate::io_map::Table;
 
 mod memory;
 mod modbus_tcp;
 
+pub use crate::modbus::{BitTable, ExceptionCode, FunctionCode, RegisterTable};
 pub use memory::MemoryBank;
 pub use modbus_tcp::{ModbusTcp, TcpConfig};
-
-/// Spec 6.1/6.2: most bits one read may ask for.
-pub const MAX_READ_BITS: u16 = 2000;
-/// Spec 6.3/6.4: most registers one read may ask for.
-pub const MAX_READ_REGISTERS: u16 = 125;
-/// Spec 6.11: most coils one write may carry.
-pub const MAX_WRITE_COILS: u16 = 1968;
-/// Spec 6.12: most registers one write may carry.
-pub const MAX_WRITE_REGISTERS: u16 = 123;
-
-/// A bit table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum BitTable {
-    /// Coils (FC 1).
-    Coil,
-    /// Discrete inputs (FC 2).
-    DiscreteInput,
-}
-
-/// A register table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum RegisterTable {
-    /// Input registers (FC 4).
-    InputRegister,
-    /// Holding registers (FC 3).
-    HoldingRegister,
-}
-
-impl From<BitTable> for Table {
-    fn from(t: BitTable) -> Table {
-        match t {
-            BitTable::Coil => Table::Coil,
-            BitTable::DiscreteInput => Table::DiscreteInput,
-        }
-    }
-}
-
-impl From<RegisterTable> for Table {
-    fn from(t: RegisterTable) -> Table {
-        match t {
-            RegisterTable::InputRegister => Table::InputRegister,
-            RegisterTable::HoldingRegister => Table::HoldingRegister,
-        }
-    }
-}
-
-/// The function codes the runtime uses (spec section 6), named as in the spec.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum FunctionCode {
-    /// 0x01
-    ReadCoils,
-    /// 0x02
-    ReadDiscreteInputs,
-    /// 0x03
-    ReadHoldingRegisters,
-    /// 0x04
-    ReadInputRegisters,
-    /// 0x0F
-    WriteMultipleCoils,
-    /// 0x10
-    WriteMultipleRegisters,
-}
-
-impl FunctionCode {
-    /// The code on the wire.
-    pub const fn code(self) -> u8 {
-        match self {
-            FunctionCode::ReadCoils => 0x01,
-            FunctionCode::ReadDiscreteInputs => 0x02,
-            FunctionCode::ReadHoldingRegisters => 0x03,
-            FunctionCode::ReadInputRegisters => 0x04,
-            FunctionCode::WriteMultipleCoils => 0x0F,
-            FunctionCode::WriteMultipleRegisters => 0x10,
-        }
-    }
-
-    /// The spec's name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            FunctionCode::ReadCoils => "ReadCoils",
-            FunctionCode::ReadDiscreteInputs => "ReadDiscreteInputs",
-            FunctionCode::ReadHoldingRegisters => "ReadHoldingRegisters",
-            FunctionCode::ReadInputRegisters => "ReadInputRegisters",
-            FunctionCode::WriteMultipleCoils => "WriteMultipleCoils",
-            FunctionCode::WriteMultipleRegisters => "WriteMultipleRegisters",
-        }
-    }
-
-    /// The read function of a bit table.
-    pub const fn read_bits(table: BitTable) -> Self {
-        match table {
-            BitTable::Coil => FunctionCode::ReadCoils,
-            BitTable::DiscreteInput => FunctionCode::ReadDiscreteInputs,
-        }
-    }
-
-    /// The read function of a register table.
-    pub const fn read_registers(table: RegisterTable) -> Self {
-        match table {
-            RegisterTable::InputRegister => FunctionCode::ReadInputRegisters,
-            RegisterTable::HoldingRegister => FunctionCode::ReadHoldingRegisters,
-        }
-    }
-
-    /// Largest quantity one request of this function may carry (spec section 6).
-    pub const fn max_quantity(self) -> u16 {
-        match self {
-            FunctionCode::ReadCoils | FunctionCode::ReadDiscreteInputs => MAX_READ_BITS,
-            FunctionCode::ReadHoldingRegisters | FunctionCode::ReadInputRegisters => {
-                MAX_READ_REGISTERS
-            }
-            FunctionCode::WriteMultipleCoils => MAX_WRITE_COILS,
-            FunctionCode::WriteMultipleRegisters => MAX_WRITE_REGISTERS,
-        }
-    }
-}
-
-impl fmt::Display for FunctionCode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// A Modbus exception code (spec section 7), named as in the spec.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ExceptionCode {
-    /// 0x01
-    IllegalFunction,
-    /// 0x02
-    IllegalDataAddress,
-    /// 0x03
-    IllegalDataValue,
-    /// 0x04
-    ServerDeviceFailure,
-    /// 0x05
-    Acknowledge,
-    /// 0x06
-    ServerDeviceBusy,
-    /// 0x08
-    MemoryParityError,
-    /// 0x0A
-    GatewayPathUnavailable,
-    /// 0x0B
-    GatewayTargetDeviceFailedToRespond,
-    /// Any other code.
-    Other(u8),
-}
-
-impl ExceptionCode {
-    /// From the code on the wire.
-    pub const fn from_code(code: u8) -> Self {
-        match code {
-            0x01 => ExceptionCode::IllegalFunction,
-            0x02 => ExceptionCode::IllegalDataAddress,
-            0x03 => ExceptionCode::IllegalDataValue,
-            0x04 => ExceptionCode::ServerDeviceFailure,
-            0x05 => ExceptionCode::Acknowledge,
-            0x06 => ExceptionCode::ServerDeviceBusy,
-            0x08 => ExceptionCode::MemoryParityError,
-            0x0A => ExceptionCode::GatewayPathUnavailable,
-            0x0B => ExceptionCode::GatewayTargetDeviceFailedToRespond,
-            other => ExceptionCode::Other(other),
-        }
-    }
-
-    /// The code on the wire.
-    pub const fn code(self) -> u8 {
-        match self {
-            ExceptionCode::IllegalFunction => 0x01,
-            ExceptionCode::IllegalDataAddress => 0x02,
-            ExceptionCode::IllegalDataValue => 0x03,
-            ExceptionCode::ServerDeviceFailure => 0x04,
-            ExceptionCode::Acknowledge => 0x05,
-            ExceptionCode::ServerDeviceBusy => 0x06,
-            ExceptionCode::MemoryParityError => 0x08,
-            ExceptionCode::GatewayPathUnavailable => 0x0A,
-            ExceptionCode::GatewayTargetDeviceFailedToRespond => 0x0B,
-            ExceptionCode::Other(c) => c,
-        }
-    }
-
-    /// The spec's name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            ExceptionCode::IllegalFunction => "IllegalFunction",
-            ExceptionCode::IllegalDataAddress => "IllegalDataAddress",
-            ExceptionCode::IllegalDataValue => "IllegalDataValue",
-            ExceptionCode::ServerDeviceFailure => "ServerDeviceFailure",
-            ExceptionCode::Acknowledge => "Acknowledge",
-            ExceptionCode::ServerDeviceBusy => "ServerDeviceBusy",
-            ExceptionCode::MemoryParityError => "MemoryParityError",
-            ExceptionCode::GatewayPathUnavailable => "GatewayPathUnavailable",
-            ExceptionCode::GatewayTargetDeviceFailedToRespond => {
-                "GatewayTargetDeviceFailedToRespond"
-            }
-            ExceptionCode::Other(_) => "unknown exception",
-        }
-    }
-}
-
-impl fmt::Display for ExceptionCode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{:#04x} {}", self.code(), self.name())
-    }
-}
 
 /// Why an exchange failed. `Copy` and allocation-free, so the scan can keep the last one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -386,16 +184,11 @@ pub(crate) fn check_request(
     address: u16,
     quantity: usize,
 ) -> Result<u16, TransportError> {
-    let invalid = TransportError::InvalidRequest {
-        function,
-        address,
-        quantity,
-    };
-    let q = u16::try_from(quantity).map_err(|_| invalid)?;
-    if q == 0 || q > function.max_quantity() {
-        return Err(invalid);
-    }
-    // The last address, address + q - 1, must exist.
-    address.checked_add(q - 1).ok_or(invalid)?;
-    Ok(q)
+    function
+        .checked_quantity(address, quantity)
+        .ok_or(TransportError::InvalidRequest {
+            function,
+            address,
+            quantity,
+        })
 }

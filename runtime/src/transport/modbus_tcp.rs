@@ -36,9 +36,9 @@ use super::{
     BitTable, ExceptionCode, FunctionCode, Link, RegisterTable, Transport, TransportCounters,
     TransportError, check_request,
 };
-use crate::io_map::Device;
 
-/// Where and how to connect.
+/// Where and how to connect. [`TcpConfig::from_device`] (with the I/O map in
+/// [`crate::io_map`]) makes one from a map's `[device]` section.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TcpConfig {
     /// Server address.
@@ -51,19 +51,6 @@ pub struct TcpConfig {
     pub reconnect_base: Duration,
     /// Largest reconnect backoff.
     pub reconnect_cap: Duration,
-}
-
-impl TcpConfig {
-    /// The configuration of a map's `[device]` section.
-    pub fn from_device(device: &Device) -> Self {
-        TcpConfig {
-            addr: device.socket_addr(),
-            unit_id: device.unit_id,
-            timeout: Duration::from_millis(u64::from(device.timeout_ms)),
-            reconnect_base: Duration::from_millis(u64::from(device.reconnect_base_ms)),
-            reconnect_cap: Duration::from_millis(u64::from(device.reconnect_cap_ms)),
-        }
-    }
 }
 
 /// One exchange bounded by the timeout: `exchange!(self, function, |ctx| ctx.call(..))`.

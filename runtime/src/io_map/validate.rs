@@ -1,0 +1,526 @@
+//! Stage 2 of loading: validation of the serde mirror into an [`IoMap`].
+//!
+//! Every key goes through one helper, [`Validator::key`]: an absent key takes its default or
+//! is reported missing at its section's header line; a present key is checked, and a failed
+//! check is reported at the key's own line with the key's name. Checks that span keys (type
+//! against table, the span against the address space, `min` against `max`) and the checks
+//! across signals (unique names, overlaps) follow. Validation goes on past the first error and
+//! returns every error in line order; the required signals are checked once the map is
+//! otherwise valid.
+//!
+//! Nothing here panics on file contents.
+
+use std::collections::{BTreeMap, HashMap};
+use std::net::IpAddr;
+use std::ops::{Range, RangeInclusive};
+
+use toml::Spanned;
+
+use super::position::Lines;
+use super::raw::{RawDevice, RawFile, RawSignal};
+use super::{
+    Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
+    IoMap, Kind, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, Required, Signal,
+    WordOrder,
+};
+use crate::modbus::Table;
+
+/// Where a section's errors are reported: its subject and the line of its header.
+#[derive(Clone, Copy)]
+struct Section<'s> {
+    /// `[device]`, `signal "name"` or `signal #N`.
+    subject: &'s str,
+    /// Line of `[device]` or `[[signal]]`: where a missing key is reported.
+    header: usize,
+}
+
+/// What an absent key means.
+enum Absent<T> {
+    /// The key is required: its absence is an error.
+    Required,
+    /// The key takes this value.
+    Default(T),
+}
+
+/// Lines of a signal's keys, for the errors found after the keys themselves were accepted.
+struct KeyLines {
+    name: usize,
+    table: usize,
+    address: usize,
+    data_type: usize,
+    /// `None` when `access` is not written (the table's default applies).
+    access: Option<usize>,
+}
+
+pub(super) struct Validator<'a> {
+    file: &'a str,
+    lines: Lines,
+    errors: Vec<MapError>,
+}
+
+impl<'a> Validator<'a> {
+    pub(super) fn new(file: &'a str, lines: Lines) -> Self {
+        Validator {
+            file,
+            lines,
+            errors: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, line: usize, subject: &str, key: &str, kind: MapErrorKind) {
+        self.errors.push(MapError {
+            file: self.file.to_string(),
+            line,
+            subject: subject.to_string(),
+            key: key.to_string(),
+            kind,
+        });
+    }
+
+    /// The line of a key, if the key is written.
+    fn line_of<T>(&self, value: &Option<Spanned<T>>) -> Option<usize> {
+        value.as_ref().map(|v| self.lines.of_span(&v.span()))
+    }
+
+    /// One key of `at`: absent, the `absent` default or a [`MapErrorKind::MissingKey`] at the
+    /// header line; present, `check` of its value, a failure reported at the key's line.
+    /// `None` after an error.
+    fn key<T, U>(
+        &mut self,
+        at: Section<'_>,
+        key: &str,
+        value: &Option<Spanned<T>>,
+        absent: Absent<U>,
+        check: impl FnOnce(&T) -> Result<U, MapErrorKind>,
+    ) -> Option<U> {
+        let Some(v) = value else {
+            return match absent {
+                Absent::Required => {
+                    self.push(at.header, at.subject, key, MapErrorKind::MissingKey);
+                    None
+                }
+                Absent::Default(d) => Some(d),
+            };
+        };
+        match check(v.get_ref()) {
+            Ok(u) => Some(u),
+            Err(kind) => {
+                let line = self.lines.of_span(&v.span());
+                self.push(line, at.subject, key, kind);
+                None
+            }
+        }
+    }
+
+    fn device(&mut self, raw: Option<Spanned<RawDevice>>) -> Option<Device> {
+        let Some(raw) = raw else {
+            self.push(1, "", "device", MapErrorKind::MissingDevice);
+            return None;
+        };
+        let at = Section {
+            subject: "[device]",
+            header: self.lines.of_span(&raw.span()),
+        };
+        let raw = raw.into_inner();
+        let host = self.key(at, "host", &raw.host, Absent::Required, |h| {
+            h.parse::<IpAddr>()
+                .map_err(|_| MapErrorKind::HostNotIp(h.clone()))
+        });
+        let port = self.key(at, "port", &raw.port, Absent::Required, |&n| {
+            ranged::<u16>(n, 1..=65_535)
+        });
+        let unit_id = self.key(at, "unit_id", &raw.unit_id, Absent::Required, |&n| {
+            ranged::<u8>(n, 0..=255)
+        });
+        let timeout_ms = self.key(at, "timeout_ms", &raw.timeout_ms, Absent::Required, |&n| {
+            ranged::<u32>(n, 1..=60_000)
+        });
+        let max_gap = self.key(
+            at,
+            "max_gap",
+            &raw.max_gap,
+            Absent::Default(DEFAULT_MAX_GAP),
+            |&n| ranged::<u16>(n, 0..=i64::from(MAX_MAX_GAP)),
+        );
+        let backoff = 1..=600_000;
+        let base = self.key(
+            at,
+            "reconnect_base_ms",
+            &raw.reconnect_base_ms,
+            Absent::Default(DEFAULT_RECONNECT_BASE_MS),
+            |&n| ranged::<u32>(n, backoff.clone()),
+        );
+        let cap = self.key(
+            at,
+            "reconnect_cap_ms",
+            &raw.reconnect_cap_ms,
+            Absent::Default(DEFAULT_RECONNECT_CAP_MS),
+            |&n| ranged::<u32>(n, backoff),
+        );
+        let (
+            Some(host),
+            Some(port),
+            Some(unit_id),
+            Some(timeout_ms),
+            Some(max_gap),
+            Some(base),
+            Some(cap),
+        ) = (host, port, unit_id, timeout_ms, max_gap, base, cap)
+        else {
+            return None;
+        };
+        if cap < base {
+            let line = self
+                .line_of(&raw.reconnect_cap_ms)
+                .or(self.line_of(&raw.reconnect_base_ms))
+                .unwrap_or(at.header);
+            self.push(
+                line,
+                at.subject,
+                "reconnect_cap_ms",
+                MapErrorKind::BackoffCapBelowBase { base, cap },
+            );
+            return None;
+        }
+        Some(Device {
+            host,
+            port,
+            unit_id,
+            timeout_ms,
+            max_gap,
+            reconnect_base_ms: base,
+            reconnect_cap_ms: cap,
+        })
+    }
+
+    /// Validate one signal; `index` is 1-based.
+    fn signal(&mut self, index: usize, raw: Spanned<RawSignal>) -> Option<(Signal, KeyLines)> {
+        let header = self.lines.of_span(&raw.span());
+        let raw = raw.into_inner();
+        let mut ok = true;
+
+        // Name first: it names the subject of every later error.
+        let numbered = format!("signal #{index}");
+        let at = Section {
+            subject: &numbered,
+            header,
+        };
+        let name = self.key(at, "name", &raw.name, Absent::Required, |n| {
+            if valid_name(n) {
+                Ok(n.clone())
+            } else {
+                Err(MapErrorKind::InvalidName(n.clone()))
+            }
+        });
+        let subject = name.as_ref().map_or(numbered, |n| signal_subject(n));
+        let at = Section {
+            subject: &subject,
+            header,
+        };
+        let lines = KeyLines {
+            name: self.line_of(&raw.name).unwrap_or(header),
+            table: self.line_of(&raw.table).unwrap_or(header),
+            address: self.line_of(&raw.address).unwrap_or(header),
+            data_type: self.line_of(&raw.data_type).unwrap_or(header),
+            access: self.line_of(&raw.access),
+        };
+
+        let table = self.key(at, "table", &raw.table, Absent::Required, |t| {
+            Table::from_name(t).ok_or_else(|| MapErrorKind::UnknownTable(t.clone()))
+        });
+        let data_type = self.key(at, "type", &raw.data_type, Absent::Required, |t| {
+            DataType::from_name(t).ok_or_else(|| MapErrorKind::UnknownType(t.clone()))
+        });
+        let address = self.key(at, "address", &raw.address, Absent::Required, |&a| {
+            ranged::<u16>(a, 0..=65_535)
+        });
+
+        // Type against table (spec 4.3: bits in coils/discrete inputs, words in registers).
+        if let (Some(t), Some(ty)) = (table, data_type) {
+            let mismatch = if ty == DataType::Bool && !t.is_bit() {
+                Some(MapErrorKind::BoolInRegisterTable(t))
+            } else if ty != DataType::Bool && t.is_bit() {
+                Some(MapErrorKind::NumberInBitTable {
+                    data_type: ty,
+                    table: t,
+                })
+            } else {
+                None
+            };
+            if let Some(kind) = mismatch {
+                self.push(lines.data_type, at.subject, "type", kind);
+                ok = false;
+            }
+        }
+        // Span within the 16-bit address space (spec 4.4).
+        if let (Some(a), Some(ty)) = (address, data_type)
+            && a.checked_add(ty.width() - 1).is_none()
+        {
+            let kind = MapErrorKind::PastEnd {
+                data_type: ty,
+                address: a,
+                width: ty.width(),
+            };
+            self.push(lines.address, at.subject, "address", kind);
+            ok = false;
+        }
+
+        let is_bool = data_type == Some(DataType::Bool);
+        let scale = self.key(at, "scale", &raw.scale, Absent::Default(1.0), |&x| {
+            real(x, is_bool, Real::Scale)
+        });
+        let offset = self.key(at, "offset", &raw.offset, Absent::Default(0.0), |&x| {
+            real(x, is_bool, Real::Other)
+        });
+        let min = self.key(at, "min", &raw.min, Absent::Default(None), |&x| {
+            real(x, is_bool, Real::Other).map(Some)
+        });
+        let max = self.key(at, "max", &raw.max, Absent::Default(None), |&x| {
+            real(x, is_bool, Real::Other).map(Some)
+        });
+        let (min, max) = match (min, max) {
+            (Some(min), Some(max)) => (min, max),
+            _ => {
+                ok = false;
+                (None, None)
+            }
+        };
+        if let (Some(lo), Some(hi)) = (min, max)
+            && hi <= lo
+        {
+            let line = self.line_of(&raw.max).unwrap_or(header);
+            let kind = MapErrorKind::EmptyRange { min: lo, max: hi };
+            self.push(line, at.subject, "max", kind);
+            ok = false;
+        }
+
+        let word_order = self.key(
+            at,
+            "word_order",
+            &raw.word_order,
+            Absent::Default(WordOrder::Big),
+            |w| {
+                let order = WordOrder::from_name(w)
+                    .ok_or_else(|| MapErrorKind::UnknownWordOrder(w.clone()))?;
+                match data_type {
+                    Some(ty) if ty.width() != 2 => Err(MapErrorKind::WordOrderOnNarrowType(ty)),
+                    _ => Ok(order),
+                }
+            },
+        );
+        // Without a valid table the signal is rejected anyway; the default is then moot.
+        let default_access = table.map_or(Access::Read, Access::default_for);
+        let access = self.key(
+            at,
+            "access",
+            &raw.access,
+            Absent::Default(default_access),
+            |a| match (Access::from_name(a), table) {
+                (None, _) => Err(MapErrorKind::UnknownAccess(a.clone())),
+                (Some(Access::Write), Some(t)) if !t.writable() => {
+                    Err(MapErrorKind::WriteToReadOnly(t))
+                }
+                (Some(access), _) => Ok(access),
+            },
+        );
+
+        let (
+            Some(name),
+            Some(table),
+            Some(address),
+            Some(data_type),
+            Some(scale),
+            Some(offset),
+            Some(word_order),
+            Some(access),
+        ) = (
+            name, table, address, data_type, scale, offset, word_order, access,
+        )
+        else {
+            return None;
+        };
+        if !ok {
+            return None;
+        }
+        Some((
+            Signal {
+                name,
+                table,
+                address,
+                data_type,
+                scale,
+                offset,
+                unit: raw.unit.map(Spanned::into_inner).unwrap_or_default(),
+                word_order,
+                access,
+                min,
+                max,
+                description: raw.description.map(Spanned::into_inner).unwrap_or_default(),
+                line: header,
+            },
+            lines,
+        ))
+    }
+
+    /// Check that every signal the control program needs is mapped, as what it needs.
+    fn required(
+        &mut self,
+        signals: &[(Signal, KeyLines)],
+        names: &HashMap<String, usize>,
+        required: &[Required<'_>],
+    ) {
+        let end = self.lines.last();
+        for need in required {
+            let subject = signal_subject(need.name);
+            let Some((sig, lines)) = names.get(need.name).map(|&i| &signals[i]) else {
+                let kind = MapErrorKind::RequiredMissing(need.to_string());
+                self.push(end, &subject, "name", kind);
+                continue;
+            };
+            let is_bit = sig.data_type == DataType::Bool;
+            if is_bit != (need.kind == Kind::Bit) {
+                let kind = MapErrorKind::RequiredWrongKind {
+                    need: need.to_string(),
+                    found: sig.data_type,
+                };
+                self.push(lines.data_type, &subject, "type", kind);
+            } else if sig.access != need.access {
+                // Blame the key that set the access: `access`, or the table's default.
+                let (line, key) = match lines.access {
+                    Some(line) => (line, "access"),
+                    None => (lines.table, "table"),
+                };
+                let kind = MapErrorKind::RequiredWrongAccess {
+                    need: need.to_string(),
+                    found: sig.access.name(),
+                };
+                self.push(line, &subject, key, kind);
+            }
+        }
+    }
+
+    pub(super) fn run(
+        mut self,
+        raw: RawFile,
+        required: &[Required<'_>],
+    ) -> Result<IoMap, MapErrors> {
+        let device = self.device(raw.device);
+        if raw.signal.is_empty() {
+            let line = self.lines.last();
+            self.push(line, "", "signal", MapErrorKind::NoSignals);
+        }
+        let mut signals: Vec<(Signal, KeyLines)> = Vec::with_capacity(raw.signal.len());
+        // Names seen (index into `signals`) and, per table, the spans taken: start -> (end,
+        // index). Spans within a table never overlap, so only the neighbours of a new span
+        // can overlap it: O(n log n) for the whole map.
+        let mut names: HashMap<String, usize> = HashMap::with_capacity(raw.signal.len());
+        let mut taken: [BTreeMap<u32, (u32, usize)>; 4] = Default::default();
+        for (i, rs) in raw.signal.into_iter().enumerate() {
+            let Some((sig, lines)) = self.signal(i + 1, rs) else {
+                continue;
+            };
+            let subject = signal_subject(&sig.name);
+            if let Some(&first) = names.get(&sig.name) {
+                let first_line = signals[first].0.line;
+                let kind = MapErrorKind::DuplicateName { first_line };
+                self.push(lines.name, &subject, "name", kind);
+                continue;
+            }
+            let span = sig.span();
+            let table = &mut taken[sig.table.index()];
+            let before = table.range(..span.end).next_back();
+            let clash = before
+                .filter(|&(&start, &(end, _))| ranges_overlap(&(start..end), &span))
+                .map(|(&start, &(_, idx))| (start, idx));
+            if let Some((start, idx)) = clash {
+                let kind = MapErrorKind::Overlap {
+                    other: signals[idx].0.name.clone(),
+                    table: sig.table,
+                    address: u16::try_from(span.start.max(start)).unwrap_or(u16::MAX),
+                };
+                self.push(lines.address, &subject, "address", kind);
+                continue;
+            }
+            table.insert(span.start, (span.end, signals.len()));
+            names.insert(sig.name.clone(), signals.len());
+            signals.push((sig, lines));
+        }
+        if self.errors.is_empty() {
+            self.required(&signals, &names, required);
+        }
+        match device {
+            Some(device) if self.errors.is_empty() => {
+                if signals.len() > usize::from(u16::MAX) {
+                    let line = self.lines.last();
+                    let kind = MapErrorKind::OutOfRange {
+                        value: i64::try_from(signals.len()).unwrap_or(i64::MAX),
+                        min: 1,
+                        max: i64::from(u16::MAX),
+                    };
+                    self.push(line, "", "signal", kind);
+                    return Err(MapErrors(self.errors));
+                }
+                Ok(IoMap {
+                    file: self.file.to_string(),
+                    device,
+                    signals: signals.into_iter().map(|(s, _)| s).collect(),
+                })
+            }
+            _ => {
+                self.errors.sort_by_key(|e| e.line);
+                Err(MapErrors(self.errors))
+            }
+        }
+    }
+}
+
+/// The subject of a named signal's errors.
+fn signal_subject(name: &str) -> String {
+    format!("signal \"{name}\"")
+}
+
+/// An integer key within `range`, as the type it is stored in.
+fn ranged<U: TryFrom<i64>>(value: i64, range: RangeInclusive<i64>) -> Result<U, MapErrorKind> {
+    let out_of_range = MapErrorKind::OutOfRange {
+        value,
+        min: *range.start(),
+        max: *range.end(),
+    };
+    if !range.contains(&value) {
+        return Err(out_of_range);
+    }
+    U::try_from(value).map_err(|_| out_of_range)
+}
+
+/// Which real key of a signal is checked.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Real {
+    /// `scale`: also non-zero (a zero scale would map every raw value to the offset).
+    Scale,
+    /// `offset`, `min` or `max`.
+    Other,
+}
+
+/// A real key of a signal: not on a `bool` (bits are not scaled), finite.
+fn real(x: f64, is_bool: bool, which: Real) -> Result<f64, MapErrorKind> {
+    if is_bool {
+        Err(MapErrorKind::NotForBool)
+    } else if which == Real::Scale && (!x.is_finite() || x == 0.0) {
+        Err(MapErrorKind::BadScale(x))
+    } else if !x.is_finite() {
+        Err(MapErrorKind::NotFinite(x))
+    } else {
+        Ok(x)
+    }
+}
+
+fn ranges_overlap(a: &Range<u32>, b: &Range<u32>) -> bool {
+    a.start < b.end && b.start < a.end
+}
+
+fn valid_name(name: &str) -> bool {
+    let mut chars = name.chars();
+    name.len() <= MAX_NAME_LEN
+        && chars.next().is_some_and(|c| c.is_ascii_lowercase())
+        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+}
