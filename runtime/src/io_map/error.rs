@@ -170,7 +170,7 @@ pub enum MapErrorKind {
 /// `signal "name"` or `signal #N`, and the key) and what is wrong.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapError {
-    /// File name as given to [`IoMap::load`] / [`IoMap::parse`].
+    /// File name as given to [`IoMap::load`](super::IoMap::load) / [`IoMap::parse`](super::IoMap::parse).
     pub file: String,
     /// 1-based line, 0 if the error has no line (e.g. the file cannot be read).
     pub line: usize,

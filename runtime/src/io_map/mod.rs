@@ -61,9 +61,9 @@
 //! | `error` | [`MapErrorKind`], [`MapError`] (the one message format), [`MapErrors`] |
 //! | `raw` | stage 1: the serde mirror of the file |
 //! | `position` | the one line counter; key and section of a serde-stage error |
-//! | `validate` | stage 2: the mirror into an [`IoMap`], one helper per key |
+//! | `validate` | stage 2: the mirror into an [`IoMap`], every key through one helper |
 //! | `table` | the register table as text and CSV |
-//! | `wire` | what a map configures below it: [`TcpConfig::from_device`], [`MemoryBank::for_map`] |
+//! | `wire` | what a map sets up below it: `TcpConfig::from_device`, `MemoryBank::for_map` |
 //!
 //! The protocol's own terms ([`Table`], [`notation`]) come from [`crate::modbus`] and are
 //! re-exported here.

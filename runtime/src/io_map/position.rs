@@ -179,3 +179,29 @@ fn block_name(text: &str, index: usize) -> Option<String> {
     }
     None
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Lines;
+
+    #[test]
+    fn lines_count_from_one_and_end_at_the_last_line() {
+        // (text, offset, its line, the last line): the last line is where `str::lines`
+        // stops, so a trailing newline does not open a line of its own.
+        let cases = [
+            ("", 0, 1, 1),
+            ("\n", 0, 1, 1),
+            ("a", 5, 1, 1),
+            ("a\nb", 1, 1, 2),
+            ("a\nb", 2, 2, 2),
+            ("a\nb\n", 4, 3, 2),
+            ("a\r\n\r\nb\r\n", 5, 3, 3),
+        ];
+        for (text, offset, line, last) in cases {
+            let lines = Lines::new(text);
+            assert_eq!(lines.of(offset), line, "{text:?} at {offset}");
+            assert_eq!(lines.last(), last, "{text:?}");
+            assert_eq!(lines.last(), text.lines().count().max(1), "{text:?}");
+        }
+    }
+}
