@@ -1,6 +1,6 @@
 //! `ecoscan probe` against a real `ecoscan sim` process and against a dead port.
 //!
-//! What must hold (issue 6): every mapped signal, outputs included, is read with good quality
+//! What must hold: every mapped signal, outputs included, is read with good quality
 //! and the raw value the device holds (checked against the simulator's in-process device in
 //! the same initial state); a signal the device refuses is named and only it fails; against a
 //! port where nothing listens the command exits non-zero naming every signal.

@@ -1,5 +1,5 @@
 //! Plant-seconds per wall-second of [`Plant::step`] under a simple level-switch policy, at
-//! 0.5 s and 10 ms steps (issue 2 target: ≥ 4×10⁶ plant-s per wall-s at 0.5 s).
+//! 0.5 s and 10 ms steps (target: ≥ 4×10⁶ plant-s per wall-s at 0.5 s; README, "Measured figures").
 //!
 //! Run: `cargo bench -p plant_sim --bench plant_speed`. Criterion's throughput line
 //! ("elem/s") is plant-seconds per wall-second: one element = one plant-second.

@@ -29,9 +29,8 @@
 //! returns one consistent snapshot (two separate requests may straddle a step).
 //!
 //! # Watchdog
-//! With a watchdog time `T` (default [`DEFAULT_WATCHDOG_MS`] in realtime, off in lockstep, as
-//! issue 2 specifies), the device trips when the HEARTBEAT holding register has not changed
-//! for `T` of plant time (checked after every integration step). On the trip all actuators go
+//! With a watchdog time `T` (default [`DEFAULT_WATCHDOG_MS`] in realtime, off in lockstep), the
+//! device trips when the HEARTBEAT holding register has not changed for `T` of plant time (checked after every integration step). On the trip all actuators go
 //! off (`plant.set_commands(Commands::default())`), the coils and the belt setpoint are reset
 //! to 0 (so reads show the fail-safe state, and nothing restarts unexpectedly: compare the
 //! restart rule of IEC 60204-1 section 7.5), and the WATCHDOG_TRIPPED discrete input and the

@@ -219,7 +219,7 @@ impl Scenario {
         }
     }
 
-    /// The drift scenario of issue 5: nominal until [`DRIFT_AT_S`], then vacuum pump 1
+    /// The drift scenario: nominal until [`DRIFT_AT_S`], then vacuum pump 1
     /// conveys 30 % faster, vacuum pump 2 30 % slower and the demand is 20 % higher.
     pub fn drift() -> Scenario {
         Scenario::drift_at(DRIFT_AT_S)

@@ -1,7 +1,7 @@
 //! Malformed scenario files (`tests/data/*.toml`), each with the exact error: file, 1-based
 //! line, the key (qualified by its table) and what is wrong. Together with the 35 malformed
 //! io_map files of `runtime/tests/data` (tested in `runtime/tests/io_map_errors.rs`), this is
-//! the bad-input corpus of issue 7: syntax errors, wrong types, unknown keys, duplicates,
+//! the project's bad-input corpus: syntax errors, wrong types, unknown keys, duplicates,
 //! out-of-range and absurd values, NaN and infinities, missing keys, inconsistent tables.
 
 use std::path::Path;

@@ -1,4 +1,4 @@
-//! The energy limit (the yardstick of issue 5) against a hand computation, and against a
+//! The energy limit (the yardstick of README's Results) against a hand computation, and against a
 //! real run that cannot beat it.
 
 use plant_sim::params::Params;
