@@ -31,8 +31,9 @@
 //! # Watchdog
 //! With a watchdog time `T` (default [`DEFAULT_WATCHDOG_MS`] in realtime, off in lockstep), the
 //! device trips when the HEARTBEAT holding register has not changed for `T` of plant time
-//! (checked after every integration step). On the trip all actuators go off (`plant.set_commands(Commands::default())`), the coils and the belt setpoint are reset
-//! to 0 (so reads show the fail-safe state, and nothing restarts unexpectedly: compare the
+//! (checked after every integration step). On the trip all actuators go off
+//! (`plant.set_commands(Commands::default())`), the coils and the belt setpoint are reset to 0
+//! (so reads show the fail-safe state, and nothing restarts unexpectedly: compare the
 //! restart rule of IEC 60204-1 section 7.5), and the WATCHDOG_TRIPPED discrete input and the
 //! status bit are set. Outputs written while tripped are stored but not applied. The first
 //! heartbeat write with a *different* value releases the trip and applies the outputs
