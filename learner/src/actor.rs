@@ -33,10 +33,10 @@
 //!   action at its range minimum and half of the first samples on the clamp.
 //! - Clamping makes the executed distribution a Gaussian with point masses at the bounds; the
 //!   score of the unclamped Gaussian is used for the clamped action (standard practice).
-//! - With [`crate::HyperParameters::mean_in_range`] the mean is held inside the range: `μ` is
-//!   `θᵀφ_s` clamped to `[0, 1]`, and a policy-gradient
-//!   step that would move `θᵀφ_s` further outside the range at the updated state is dropped
-//!   (a projected gradient). Without it a mean that has left the range explores only its
+//! - With [`crate::HyperParameters::mean_in_range`] (and always for a [`crate::Credit::Cycle`]
+//!   action) the mean is held inside the range: `μ` is `θᵀφ_s` clamped to `[0, 1]`, and a
+//!   policy-gradient step that would move `θᵀφ_s` further outside the range at the updated
+//!   state is dropped (a projected gradient). Without it a mean that has left the range explores only its
 //!   clamped bound (every sample is the bound), the score `(a − μ)` is the same for every
 //!   sample and the actor can no longer find an optimum that moves back inside, as after a
 //!   plant drift.
@@ -46,8 +46,11 @@
 //! - The learner calls the updates only with a finite advantage; every parameter is clamped to
 //!   `±WEIGHT_LIMIT`, so parameters and means stay finite. Nothing panics or allocates.
 
+use crate::codec::{Reader, Writer};
 use crate::critic::{WEIGHT_LIMIT, clamp_weight};
 use crate::math;
+use crate::rbf::clamp01;
+use rand::Rng;
 
 /// How the actor follows the critic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -67,10 +70,35 @@ pub(crate) struct Params<const FA: usize, const AC: usize, const AD: usize> {
 }
 
 impl<const FA: usize, const AC: usize, const AD: usize> Params<FA, AC, AD> {
+    /// Number of parameters, `FA · (AC + 2·AD)`.
+    pub(crate) const LEN: usize = FA * (AC + 2 * AD);
+
     pub(crate) const fn filled(c: f32) -> Self {
         Self {
             c: [[c; FA]; AC],
             d: [[[0.0; FA]; 2]; AD],
+        }
+    }
+
+    /// Continuous rows, then per binary action the rows of false and true.
+    fn save(&self, w: &mut Writer<'_>) {
+        for row in &self.c {
+            w.f32s(row);
+        }
+        for pair in &self.d {
+            w.f32s(&pair[0]);
+            w.f32s(&pair[1]);
+        }
+    }
+
+    /// Reads what [`Self::save`] wrote.
+    fn load(&mut self, r: &mut Reader<'_>) {
+        for row in &mut self.c {
+            r.f32s(row);
+        }
+        for pair in &mut self.d {
+            r.f32s(&mut pair[0]);
+            r.f32s(&mut pair[1]);
         }
     }
 }
@@ -94,6 +122,29 @@ pub(crate) struct PolicyAt<const AC: usize, const AD: usize> {
     pub(crate) sigma: f32,
 }
 
+impl<const AC: usize, const AD: usize> PolicyAt<AC, AD> {
+    /// Draws an action: continuous ones normalized, `clamp(μ + σZ, 0, 1)` with `Z` from the
+    /// polar method two at a time (eq. 24), then each binary one true with `π(true|s)`
+    /// (eq. 23).
+    pub(crate) fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> ([f32; AC], [bool; AD]) {
+        let mut u = [0.0f32; AC];
+        let mut i = 0;
+        while i < AC {
+            let (z0, z1) = math::standard_normal_pair(rng);
+            u[i] = clamp01(self.mu[i] + self.sigma * z0);
+            if i + 1 < AC {
+                u[i + 1] = clamp01(self.mu[i + 1] + self.sigma * z1);
+            }
+            i += 2;
+        }
+        let mut binary = [false; AD];
+        for (b, &p) in binary.iter_mut().zip(&self.p_true) {
+            *b = math::uniform(rng) < p;
+        }
+        (u, binary)
+    }
+}
+
 /// The actor: policy parameters θ and compatible weights w.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Actor<const FA: usize, const AC: usize, const AD: usize> {
@@ -102,6 +153,9 @@ pub(crate) struct Actor<const FA: usize, const AC: usize, const AD: usize> {
 }
 
 impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
+    /// Number of `f32`s in a snapshot: θ, then w.
+    pub(crate) const SNAPSHOT_F32S: usize = 2 * Params::<FA, AC, AD>::LEN;
+
     pub(crate) const fn new() -> Self {
         Self {
             theta: Params::filled(0.5),
@@ -109,17 +163,30 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
         }
     }
 
+    /// Writes θ, then w ([`crate::snapshot`]).
+    pub(crate) fn save(&self, w: &mut Writer<'_>) {
+        self.theta.save(w);
+        self.w.save(w);
+    }
+
+    /// Reads what [`Self::save`] wrote.
+    pub(crate) fn load(&mut self, r: &mut Reader<'_>) {
+        self.theta.load(r);
+        self.w.load(r);
+    }
+
     /// Means and binary probabilities at state features `ps`.
-    /// `in_range` holds the mean of action `k` inside its range when bit `k` is set.
-    pub(crate) fn policy(&self, ps: &[f32; FA], sigma: f32, in_range: u32) -> PolicyAt<AC, AD> {
+    /// `in_range[k]` holds the mean of continuous action `k` inside its range.
+    pub(crate) fn policy(
+        &self,
+        ps: &[f32; FA],
+        sigma: f32,
+        in_range: &[bool; AC],
+    ) -> PolicyAt<AC, AD> {
         let mut mu = [0.0f32; AC];
-        for (k, (m, th)) in mu.iter_mut().zip(&self.theta.c).enumerate() {
+        for ((m, th), &held) in mu.iter_mut().zip(&self.theta.c).zip(in_range) {
             let raw = crate::critic::dot(th, ps);
-            *m = if bit(in_range, k) {
-                crate::rbf::clamp01(raw)
-            } else {
-                raw
-            };
+            *m = if held { clamp01(raw) } else { raw };
         }
         let mut p_true = [0.0f32; AD];
         for (p, th) in p_true.iter_mut().zip(&self.theta.d) {
@@ -128,6 +195,25 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
             *p = sigmoid(h1 - h0);
         }
         PolicyAt { mu, p_true, sigma }
+    }
+
+    /// A cycle-level step ([`crate::cycle`]) on continuous action `k` at latched state
+    /// features `ps`: `θ_k ← θ_k + step · φ_s/‖φ_s‖²`, which moves `θ_kᵀφ_s` by `step`;
+    /// dropped when it would push that mean further out of `[0, 1]` (as with
+    /// `mean_in_range`).
+    pub(crate) fn cycle_step(&mut self, k: usize, ps: &[f32; FA], step: f32) {
+        let Some(theta) = self.theta.c.get_mut(k) else {
+            return;
+        };
+        let raw = crate::critic::dot(theta, ps);
+        let pp = crate::critic::dot(ps, ps);
+        let outward = (raw >= 1.0 && step > 0.0) || (raw <= 0.0 && step < 0.0);
+        if !outward && pp > 0.0 {
+            let g = step / pp;
+            for (t, &p) in theta.iter_mut().zip(ps) {
+                *t = clamp_weight(*t + g * p);
+            }
+        }
     }
 
     /// Coefficients of the exact score `∇_θ log π(a|s)` for the normalized applied action.
@@ -161,7 +247,7 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
         took_effect: &[bool; AC],
         adv: f32,
         mode: ActorUpdate,
-        in_range: u32,
+        in_range: &[bool; AC],
         alpha_theta: f32,
         alpha_w: f32,
     ) {
@@ -181,14 +267,12 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
                 if !finite {
                     return;
                 }
-                for (i, (th, &k)) in self.theta.c.iter_mut().zip(&coef.c).enumerate() {
+                for ((th, &k), &held) in self.theta.c.iter_mut().zip(&coef.c).zip(in_range) {
                     // Projection: φ_s ≥ 0, so the step moves this state's θᵀφ_s by the sign
                     // of `g·k`; a step further out of [0, 1] is dropped.
                     let raw = crate::critic::dot(th, ps);
                     let step = g * k * var;
-                    if bit(in_range, i)
-                        && ((raw >= 1.0 && step > 0.0) || (raw <= 0.0 && step < 0.0))
-                    {
+                    if held && ((raw >= 1.0 && step > 0.0) || (raw <= 0.0 && step < 0.0)) {
                         continue;
                     }
                     axpy(th, step, ps);
@@ -233,12 +317,6 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
             }
         }
     }
-}
-
-/// Bit `k` of `mask` (false beyond 31).
-#[inline]
-pub(crate) fn bit(mask: u32, k: usize) -> bool {
-    k < 32 && mask & (1 << k) != 0
 }
 
 /// `y ← clamp(y + a·x)`.

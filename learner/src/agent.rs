@@ -23,7 +23,7 @@
 //! 3. SARSA(λ) on `(s, a_applied, r, s', a')` (step 4, [`crate::critic`]):
 //!    `δ = r + γ Q(s',a') − Q(s, a_applied)`;
 //! 4. the actor step (step 5, eq. 12–16 or 22, [`crate::actor`]) with the advantage estimate
-//!    of [`Advantage`] at `(s, a_applied)`;
+//!    of [`crate::Advantage`] at `(s, a_applied)`;
 //! 5. `(s', a')` becomes the pending pair and `a'` is returned (step 6).
 //!
 //! The state value needed for the advantage comes from the critic by eq. 15,
@@ -53,294 +53,93 @@
 //!   the behaviour that was actually executed.
 //! - The actor's advantage is estimated from the Q-critic (eq. 13, 15) rather than taken as
 //!   the SARSA TD error itself: the latter has zero mean under an accurate Q-critic and would
-//!   stop the actor exactly when the critic becomes good ([`Advantage`]).
+//!   stop the actor exactly when the critic becomes good ([`crate::Advantage`]).
 //!
 //! # Guards (nothing non-finite propagates)
-//! - A non-finite observation is rejected ([`Rejected`]): no action, no learning, the chain
+//! - A non-finite observation is rejected ([`crate::Rejected`]): no action, no learning, the chain
 //!   of transitions is broken (pending pair dropped, traces cleared), a counter increments.
 //! - A non-finite reward, applied action, TD error or advantage skips the update
-//!   ([`Outcome::Skipped`]): weights are not touched, traces are cleared (the chain through
+//!   ([`crate::Outcome::Skipped`]): weights are not touched, traces are cleared (the chain through
 //!   this transition is broken), a counter increments, and the new decision is still made.
 //! - Weights are clamped to `±WEIGHT_LIMIT`; actions are clamped to their ranges.
 //! - Nothing here panics, allocates, or reads a clock.
 
-use crate::actor::{Actor, ActorUpdate, PolicyAt};
-use crate::critic::{Critic, Traces, dot};
-use crate::cycle::{CycleCredit, CycleOutcome};
-use crate::math;
-use crate::rbf::{self, ContinuousAxis, ExpectedFactors, FactorTable};
-use crate::snapshot::{self, HEADER_LEN};
-use core::fmt;
+use crate::actor::{Actor, PolicyAt};
+use crate::codec::{Reader, Writer};
+use crate::config::{Advantage, Config, ConfigError, Credit, HyperParameters};
+use crate::critic::{Critic, dot};
+use crate::cycle::{CycleCredit, CycleOutcome, Latch};
+use crate::features::Features;
+use crate::io::{Action, Counters, Decision, Observation, Outcome, Rejected, SkipReason};
+use crate::rbf::{self, ExpectedFactors};
+use crate::snapshot::{self, ExportError, Header, RestoreError, Shape};
+use rand::SeedableRng;
 use rand_xoshiro::Xoshiro128PlusPlus;
-use rand_xoshiro::rand_core::SeedableRng;
-
-/// A signal's range in its own unit (`min < max`, both finite).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Range {
-    /// Lower end.
-    pub min: f32,
-    /// Upper end.
-    pub max: f32,
-}
-
-impl Range {
-    /// `Range { min, max }`.
-    pub const fn new(min: f32, max: f32) -> Self {
-        Self { min, max }
-    }
-}
-
-/// Which advantage estimate `Â(s,a)` drives the actor (eq. 12–13).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Advantage {
-    /// The TD error of the state value derived from the critic, `r + γV(s') − V(s)`; its
-    /// expectation given `(s, a)` is `Q(s,a) − V(s)` (eq. 13). Unbiased w.r.t. critic errors
-    /// in `Q(s,a)`; the default.
-    TdError,
-    /// `Q(s,a) − V(s)` straight from the critic (eq. 13, 15): lower variance, relies on the
-    /// critic being accurate.
-    QMinusV,
-}
-
-/// Learning hyper-parameters. [`Default`] gives the paper's values (section 5.4) where it
-/// states them.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HyperParameters {
-    /// Discount factor γ ∈ [0, 1] (paper: 0.9).
-    pub gamma: f32,
-    /// Trace decay λ ∈ [0, 1], with γλ < 1 (paper: 0.9).
-    pub lambda: f32,
-    /// Initial critic learning rate α (paper: 0.1).
-    pub critic_alpha: f32,
-    /// Initial actor learning rate (paper: the same α, 0.1).
-    pub actor_alpha: f32,
-    /// Initial learning rate of the compatible-feature fit (natural actor-critic only).
-    pub compatible_alpha: f32,
-    /// τ of the schedule `α_e = α₀ τ / (τ + e)` over episodes `e`; `f32::INFINITY` keeps α
-    /// constant. Default 100 (α halves by episode 100; the paper's runs settle by ~250).
-    pub alpha_decay_episodes: f32,
-    /// Eligibility trace kind.
-    pub traces: Traces,
-    /// Actor update rule.
-    pub actor_update: ActorUpdate,
-    /// Advantage estimate used by the actor.
-    pub advantage: Advantage,
-    /// Initial exploration σ of the continuous actions, as a fraction of their range,
-    /// in `[MIN_SIGMA, 1]`.
-    pub sigma: f32,
-    /// Per-episode factor κ of σ (1 = no decay).
-    pub sigma_decay: f32,
-    /// Floor of σ, fraction of range (`MIN_SIGMA ≤ σ_min ≤ σ`).
-    pub sigma_min: f32,
-    /// RBF σ of continuous dimensions as a fraction of the center spacing, in `WIDTHS`
-    /// (default 1).
-    pub continuous_width: f32,
-    /// RBF σ of binary dimensions as a fraction of the center spacing 1, in `WIDTHS`
-    /// (default ½).
-    pub binary_width: f32,
-    /// Hold each Gaussian mean inside its action range: `μ = clamp(θᵀφ_s, 0, 1)` and a
-    /// policy-gradient step that would push `θᵀφ_s` further out is dropped (see
-    /// [`crate::actor`]). Default false, the paper's unbounded mean.
-    pub mean_in_range: bool,
-    /// Continuous actions (bit `k` for action `k`, `k < AC`) learned by cycle-level credit
-    /// ([`crate::cycle`]) instead of the per-decision actor step. Default 0 (none).
-    pub cycle_credit: u32,
-    /// Step of a cycle-level update, as a fraction of the action's range per unit of
-    /// normalized advantage × standard score (constant; default 0.02).
-    pub cycle_alpha: f32,
-    /// NLMS rate of the cycle reward's baseline (default 0.2).
-    pub cycle_baseline_alpha: f32,
-}
-
-impl Default for HyperParameters {
-    fn default() -> Self {
-        Self {
-            gamma: 0.9,
-            lambda: 0.9,
-            critic_alpha: 0.1,
-            actor_alpha: 0.1,
-            compatible_alpha: 0.1,
-            alpha_decay_episodes: 100.0,
-            traces: Traces::Accumulating,
-            actor_update: ActorUpdate::PolicyGradient,
-            advantage: Advantage::TdError,
-            sigma: 0.2,
-            sigma_decay: 1.0,
-            sigma_min: 0.02,
-            continuous_width: 1.0,
-            binary_width: 0.5,
-            mean_in_range: false,
-            cycle_credit: 0,
-            cycle_alpha: 0.02,
-            cycle_baseline_alpha: 0.2,
-        }
-    }
-}
-
-/// Everything needed to build a learner besides the seed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Config<const SC: usize, const AC: usize> {
-    /// Ranges of the continuous state signals (binary ones are 0/1 by nature).
-    pub state_ranges: [Range; SC],
-    /// Ranges of the continuous actions; sampled actions are clamped to them.
-    pub action_ranges: [Range; AC],
-    /// Hyper-parameters.
-    pub hyper: HyperParameters,
-}
-
-/// Why a [`Config`] was refused.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ConfigError {
-    /// Continuous state range `index` is not finite with `min < max`.
-    StateRange {
-        /// Index into `state_ranges`.
-        index: usize,
-    },
-    /// Continuous action range `index` is not finite with `min < max`.
-    ActionRange {
-        /// Index into `action_ranges`.
-        index: usize,
-    },
-    /// A hyper-parameter is outside its domain; the field name is given.
-    HyperParameter {
-        /// Field of [`HyperParameters`].
-        name: &'static str,
-    },
-}
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::StateRange { index } => {
-                write!(f, "state_ranges[{index}] must be finite with min < max")
-            }
-            Self::ActionRange { index } => {
-                write!(f, "action_ranges[{index}] must be finite with min < max")
-            }
-            Self::HyperParameter { name } => write!(f, "hyper-parameter `{name}` out of range"),
-        }
-    }
-}
-
-/// One observation of the state: binary signals, then continuous ones, in the signals' units.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Observation<const SB: usize, const SC: usize> {
-    /// Binary state signals (e.g. buffer full/empty switches).
-    pub binary: [bool; SB],
-    /// Continuous state signals (e.g. mini hopper levels).
-    pub continuous: [f32; SC],
-}
-
-/// A hybrid action: continuous set-points (in their units) and binary commands.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Action<const AC: usize, const AD: usize> {
-    /// Continuous actions (e.g. priming times, belt speed), within their ranges.
-    pub continuous: [f32; AC],
-    /// Binary actions (e.g. vibration conveyor on/off).
-    pub binary: [bool; AD],
-}
-
-/// Why a transition was not learned from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SkipReason {
-    /// The reward was NaN or infinite.
-    NonFiniteReward,
-    /// A continuous applied action was NaN or infinite.
-    NonFiniteAppliedAction,
-    /// The TD error, the advantage or the step `αδ` was not finite.
-    NonFiniteTdError,
-}
-
-/// What happened to the previous transition during a call.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Outcome {
-    /// There was no pending pair (first decision, or after a skip/terminal/rejection).
-    Started,
-    /// The critic and the actor were updated.
-    Learned {
-        /// SARSA TD error δ.
-        td_error: f32,
-        /// Advantage estimate used by the actor.
-        advantage: f32,
-    },
-    /// The update was skipped; weights unchanged, traces cleared.
-    Skipped(SkipReason),
-}
-
-/// A decision: the next action and what was learned from the previous one.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Decision<const AC: usize, const AD: usize> {
-    /// The action to apply now.
-    pub action: Action<AC, AD>,
-    /// What happened to the previous transition.
-    pub outcome: Outcome,
-}
-
-/// Why no decision could be made.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Rejected {
-    /// A continuous observation was NaN or infinite.
-    NonFiniteObservation,
-    /// The policy produced a non-finite action (a guard; not reachable with finite weights).
-    NonFiniteAction,
-}
-
-impl fmt::Display for Rejected {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NonFiniteObservation => write!(f, "observation holds a non-finite value"),
-            Self::NonFiniteAction => write!(f, "policy produced a non-finite action"),
-        }
-    }
-}
-
-/// Event counters since construction (restored with a snapshot).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Counters {
-    /// Actions handed out.
-    pub decisions: u64,
-    /// Transitions learned from.
-    pub updates: u64,
-    /// Transitions skipped or observations rejected because of a non-finite number.
-    pub skipped_non_finite: u64,
-    /// Transitions dropped by [`ActorCritic::skip`].
-    pub skipped_by_caller: u64,
-    /// Episodes completed ([`ActorCritic::end_episode`], [`ActorCritic::terminate`]).
-    pub episodes: u64,
-}
 
 /// The decision awaiting its reward: state features, the policy there, and the action drawn.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Pending<const FA: usize, const FX: usize, const AC: usize, const AD: usize> {
-    pub(crate) ps: [f32; FA],
-    pub(crate) pol: PolicyAt<AC, AD>,
+struct Pending<const FA: usize, const FX: usize, const AC: usize, const AD: usize> {
+    ps: [f32; FA],
+    pol: PolicyAt<AC, AD>,
     /// `E_π[φ_a]` at this state, for `V(s)`.
-    pub(crate) mean_pa: [f32; FX],
+    mean_pa: [f32; FX],
     /// The action handed out, and its features: reused when it is applied unchanged.
-    pub(crate) action: Action<AC, AD>,
-    pub(crate) pa: [f32; FX],
+    action: Action<AC, AD>,
+    pa: [f32; FX],
     /// `ωᵀφ_s` with the current weights, when the update that produced them computed it
     /// (saves one projection pass in the next step; never stored in a snapshot).
-    pub(crate) u: Option<[f32; FX]>,
+    u: Option<[f32; FX]>,
 }
 
 impl<const FA: usize, const FX: usize, const AC: usize, const AD: usize> Pending<FA, FX, AC, AD> {
-    pub(crate) const fn zero() -> Self {
-        Self {
-            ps: [0.0; FA],
-            pol: PolicyAt {
-                mu: [0.0; AC],
-                p_true: [0.0; AD],
-                sigma: 0.0,
-            },
-            mean_pa: [0.0; FX],
-            action: Action {
-                continuous: [0.0; AC],
-                binary: [false; AD],
-            },
-            pa: [0.0; FX],
-            u: None,
+    /// Number of `f32`s of [`Self::save`]: φ_s, μ, π(true), σ, E[φ_a], action, φ_a.
+    const SNAPSHOT_F32S: usize = FA + AC + AD + 1 + FX + AC + AD + FX;
+    /// Index of σ among them.
+    const SIGMA_INDEX: usize = FA + AC + AD;
+
+    /// What a snapshot holds when no decision is pending.
+    const NONE: Self = Self {
+        ps: [0.0; FA],
+        pol: PolicyAt {
+            mu: [0.0; AC],
+            p_true: [0.0; AD],
+            sigma: 0.0,
+        },
+        mean_pa: [0.0; FX],
+        action: Action {
+            continuous: [0.0; AC],
+            binary: [false; AD],
+        },
+        pa: [0.0; FX],
+        u: None,
+    };
+
+    fn save(&self, w: &mut Writer<'_>) {
+        w.f32s(&self.ps);
+        w.f32s(&self.pol.mu);
+        w.f32s(&self.pol.p_true);
+        w.f32(self.pol.sigma);
+        w.f32s(&self.mean_pa);
+        w.f32s(&self.action.continuous);
+        for &b in &self.action.binary {
+            w.flag(b);
         }
+        w.f32s(&self.pa);
+    }
+
+    fn load(r: &mut Reader<'_>) -> Self {
+        let mut p = Self::NONE;
+        r.f32s(&mut p.ps);
+        r.f32s(&mut p.pol.mu);
+        r.f32s(&mut p.pol.p_true);
+        p.pol.sigma = r.f32();
+        r.f32s(&mut p.mean_pa);
+        r.f32s(&mut p.action.continuous);
+        for b in &mut p.action.binary {
+            *b = r.flag();
+        }
+        r.f32s(&mut p.pa);
+        p
     }
 }
 
@@ -384,29 +183,21 @@ pub struct ActorCritic<
     const FA: usize,
     const FX: usize,
 > {
-    pub(crate) state_axes: [ContinuousAxis<NC>; SC],
-    pub(crate) action_axes: [ContinuousAxis<NC>; AC],
-    /// `[0, 1]` axis with the continuous width, for the `E_π[φ_a]` table.
-    pub(crate) unit_axis: ContinuousAxis<NC>,
-    pub(crate) action_ranges: [Range; AC],
-    pub(crate) binary: [[f32; 2]; 2],
-    pub(crate) hyper: HyperParameters,
-    pub(crate) feature_digest: u32,
-    pub(crate) critic: Critic<FA, FX>,
-    pub(crate) actor: Actor<FA, AC, AD>,
-    pub(crate) rng: Xoshiro128PlusPlus,
-    /// The decision awaiting its reward; meaningful only while `has_pending`.
-    pub(crate) pending: Pending<FA, FX, AC, AD>,
-    pub(crate) has_pending: bool,
-    pub(crate) sigma: f32,
-    pub(crate) expected: ExpectedFactors<NC>,
-    /// Normalized factors of a continuous dimension, tabulated (shared by all of them).
-    pub(crate) factors: FactorTable<NC>,
-    pub(crate) alpha_critic: f32,
-    pub(crate) alpha_actor: f32,
-    pub(crate) alpha_compatible: f32,
-    pub(crate) counters: Counters,
-    pub(crate) cycles: [CycleCredit<FA>; AC],
+    features: Features<SC, AC, NC>,
+    hyper: HyperParameters<AC>,
+    critic: Critic<FA, FX>,
+    actor: Actor<FA, AC, AD>,
+    rng: Xoshiro128PlusPlus,
+    /// The decision awaiting its reward.
+    pending: Option<Pending<FA, FX, AC, AD>>,
+    sigma: f32,
+    /// `E_π[φ_a]` per-dimension table for the current σ.
+    expected: ExpectedFactors<NC>,
+    alpha_critic: f32,
+    alpha_actor: f32,
+    alpha_compatible: f32,
+    counters: Counters,
+    cycles: [CycleCredit<FA>; AC],
 }
 
 /// The paper's learner (Table 1): state = 2 buffer switches (binary) + 2 mini hopper levels;
@@ -429,15 +220,21 @@ impl<
     pub const CRITIC_WEIGHTS: usize = FA * FX;
     /// Number of policy parameters `FA · (AC + 2·AD)`.
     pub const ACTOR_PARAMETERS: usize = FA * (AC + 2 * AD);
-    /// Number of `f32`s of the pending decision in a snapshot.
-    pub(crate) const PENDING_F32S: usize = FA + AC + AD + 1 + FX + AC + AD + FX;
+    /// The snapshot's shape: dimensions and the arrays after the frame, in the order
+    /// [`Self::export`] writes them ([`crate::snapshot`]).
+    const SHAPE: Shape = Shape {
+        dims: [SB, SC, AC, AD, NC],
+        grid: [FA, FX],
+        arrays: Critic::<FA, FX>::SNAPSHOT_F32S
+            + Actor::<FA, AC, AD>::SNAPSHOT_F32S
+            + Pending::<FA, FX, AC, AD>::SNAPSHOT_F32S
+            + AC * CycleCredit::<FA>::SNAPSHOT_F32S,
+        pending_sigma: Critic::<FA, FX>::SNAPSHOT_F32S
+            + Actor::<FA, AC, AD>::SNAPSHOT_F32S
+            + Pending::<FA, FX, AC, AD>::SIGMA_INDEX,
+    };
     /// Bytes of a snapshot ([`Self::export`]).
-    pub const SNAPSHOT_LEN: usize = HEADER_LEN
-        + 4 * (2 * FA * FX
-            + 2 * Self::ACTOR_PARAMETERS
-            + Self::PENDING_F32S
-            + AC * crate::cycle::snapshot_f32s(FA))
-        + 4;
+    pub const SNAPSHOT_LEN: usize = snapshot::len(Self::SHAPE.arrays);
 
     /// Builds a learner with zero critic weights, mid-range continuous means, even binary
     /// probabilities and the RNG seeded from `seed` (SplitMix64 expansion).
@@ -454,54 +251,17 @@ impl<
             assert!(NC < u16::MAX as usize && FA < u32::MAX as usize && FX < u32::MAX as usize);
         }
         let h = &config.hyper;
-        validate_hyper(h)?;
-        if h.cycle_credit.checked_shr(AC as u32).unwrap_or(0) != 0 {
-            return Err(ConfigError::HyperParameter {
-                name: "cycle_credit",
-            });
-        }
-        let spacing = 1.0 / (NC - 1) as f32;
-        let sc = h.continuous_width * spacing;
-        let beta_c = 1.0 / (2.0 * sc * sc);
-        let beta_b = 1.0 / (2.0 * h.binary_width * h.binary_width);
-        let unit_axis = ContinuousAxis::new(0.0, 1.0, beta_c);
-        let mut state_axes = [unit_axis; SC];
-        for (i, (ax, r)) in state_axes.iter_mut().zip(&config.state_ranges).enumerate() {
-            let inv = checked_inv_span(r).ok_or(ConfigError::StateRange { index: i })?;
-            *ax = ContinuousAxis::new(r.min, inv, beta_c);
-        }
-        let mut action_axes = [unit_axis; AC];
-        for (i, (ax, r)) in action_axes
-            .iter_mut()
-            .zip(&config.action_ranges)
-            .enumerate()
-        {
-            let inv = checked_inv_span(r).ok_or(ConfigError::ActionRange { index: i })?;
-            *ax = ContinuousAxis::new(r.min, inv, beta_c);
-        }
-        let mut digest = 0;
-        for ax in state_axes.iter().chain(action_axes.iter()) {
-            for v in [ax.min, ax.inv_span, ax.beta] {
-                digest = snapshot::crc32_update(digest, &v.to_le_bytes());
-            }
-        }
-        digest = snapshot::crc32_update(digest, &beta_b.to_le_bytes());
+        h.validate()?;
+        let features = Features::new(config)?;
         Ok(Self {
-            state_axes,
-            action_axes,
-            unit_axis,
-            action_ranges: config.action_ranges,
-            binary: rbf::binary_factors(beta_b),
+            expected: ExpectedFactors::new(features.unit_axis(), h.sigma),
+            features,
             hyper: *h,
-            feature_digest: digest,
             critic: Critic::new(),
             actor: Actor::new(),
             rng: Xoshiro128PlusPlus::seed_from_u64(seed),
-            pending: Pending::zero(),
-            has_pending: false,
+            pending: None,
             sigma: h.sigma,
-            expected: ExpectedFactors::new(&unit_axis, h.sigma),
-            factors: FactorTable::new(&unit_axis),
             alpha_critic: h.critic_alpha,
             alpha_actor: h.actor_alpha,
             alpha_compatible: h.compatible_alpha,
@@ -545,7 +305,7 @@ impl<
             return Err(self.reject(Rejected::NonFiniteObservation));
         }
         let ps = self.state_features(obs);
-        let pol = self.actor.policy(&ps, self.sigma, self.clamp_mask());
+        let pol = self.policy(&ps);
         if pol
             .mu
             .iter()
@@ -558,21 +318,16 @@ impl<
         // Features of the action as the caller will report it back (its physical value), so
         // the cached features equal what `learn` would compute for it bit for bit.
         let pa = self.action_features(&action);
-        let mean_pa = self.expected_action_features(&pol);
-        let (outcome, u) = if self.has_pending {
-            self.learn(reward, applied, took_effect, Some((&ps, &pa, &mean_pa)))
-        } else {
-            (Outcome::Started, None)
-        };
-        self.pending = Pending {
+        let mean_pa = self.features.expected_action(&self.expected, &pol);
+        let (outcome, u) = self.learn(reward, applied, took_effect, Some((&ps, &pa, &mean_pa)));
+        self.pending = Some(Pending {
             ps,
             pol,
             mean_pa,
             action,
             pa,
             u,
-        };
-        self.has_pending = true;
+        });
         self.counters.decisions += 1;
         Ok(Decision { action, outcome })
     }
@@ -580,37 +335,26 @@ impl<
     /// The cycle that a latched value of continuous action `k` started has ended, with
     /// `reward` for the whole cycle (e.g. minus its energy per litre) after running at
     /// `applied` (in the action's unit: the value the cycle actually got, e.g. a shortened
-    /// on-time). Only for actions selected by [`HyperParameters::cycle_credit`]; see
+    /// on-time). Only for actions with [`Credit::Cycle`] ([`HyperParameters::credit`]); see
     /// [`crate::cycle`]. Does not allocate or panic.
     pub fn cycle_outcome(&mut self, k: usize, reward: f32, applied: f32) -> CycleOutcome {
-        if k >= AC || !crate::actor::bit(self.hyper.cycle_credit, k) {
+        if self.hyper.credit.get(k) != Some(&Credit::Cycle) {
             return CycleOutcome::NotLatched;
         }
-        let u = match self.action_axes.get(k) {
-            Some(ax) => rbf::clamp01((applied - ax.min) * ax.inv_span),
-            None => return CycleOutcome::NotLatched,
+        let Some(u) = self.features.normalize(k, applied) else {
+            return CycleOutcome::NotLatched;
         };
         let (alpha, beta) = (self.hyper.cycle_alpha, self.hyper.cycle_baseline_alpha);
         let Some(cycle) = self.cycles.get_mut(k) else {
             return CycleOutcome::NotLatched;
         };
-        if !cycle.latch.valid {
+        if !cycle.is_latched() {
             return CycleOutcome::NotLatched;
         }
         let Some((advantage, ps, step)) = cycle.outcome(reward, u, alpha, beta) else {
             return CycleOutcome::NonFinite;
         };
-        if let Some(theta) = self.actor.theta.c.get_mut(k) {
-            let raw = dot(theta, &ps);
-            let pp = dot(&ps, &ps);
-            let outward = (raw >= 1.0 && step > 0.0) || (raw <= 0.0 && step < 0.0);
-            if !outward && pp > 0.0 {
-                let g = step / pp;
-                for (t, &p) in theta.iter_mut().zip(&ps) {
-                    *t = crate::critic::clamp_weight(*t + g * p);
-                }
-            }
-        }
+        self.actor.cycle_step(k, &ps, step);
         CycleOutcome::Learned { advantage }
     }
 
@@ -618,34 +362,15 @@ impl<
     /// cycle's outcome says nothing about the decision, e.g. an interlock cut it short).
     /// Returns whether one was latched.
     pub fn discard_latch(&mut self, k: usize) -> bool {
-        match self.cycles.get_mut(k) {
-            Some(c) if c.latch.valid => {
-                c.latch.valid = false;
-                true
-            }
-            _ => false,
-        }
-    }
-
-    /// Continuous actions whose mean is held inside the range (bit per action).
-    fn clamp_mask(&self) -> u32 {
-        if self.hyper.mean_in_range {
-            u32::MAX
-        } else {
-            self.hyper.cycle_credit
-        }
+        self.cycles.get_mut(k).is_some_and(CycleCredit::discard)
     }
 
     /// The pending decision led to a terminal state: learns with `Q(terminal) = 0`, then ends
     /// the episode ([`Self::end_episode`]) and drops the pending decision, so the next
     /// [`Self::step`] starts afresh. Returns [`Outcome::Started`] if nothing was pending.
     pub fn terminate(&mut self, reward: f32, applied: &Action<AC, AD>) -> Outcome {
-        let outcome = if self.has_pending {
-            self.learn(reward, applied, &[true; AC], None).0
-        } else {
-            Outcome::Started
-        };
-        self.has_pending = false;
+        let outcome = self.learn(reward, applied, &[true; AC], None).0;
+        self.pending = None;
         self.end_episode();
         outcome
     }
@@ -667,18 +392,14 @@ impl<
         self.alpha_critic = h.critic_alpha * schedule;
         self.alpha_actor = h.actor_alpha * schedule;
         self.alpha_compatible = h.compatible_alpha * schedule;
-        let sigma = (self.sigma * h.sigma_decay).max(h.sigma_min);
-        if sigma != self.sigma {
-            self.sigma = sigma;
-            self.expected = ExpectedFactors::new(&self.unit_axis, sigma);
-        }
+        self.set_sigma((self.sigma * h.sigma_decay).max(h.sigma_min));
     }
 
     /// The caller cannot vouch for the pending decision's transition (comm loss, manual mode,
     /// stale inputs): drops it and clears the traces, so nothing is learned across the gap.
     /// The next [`Self::step`] starts a new chain.
     pub fn skip(&mut self) {
-        if core::mem::replace(&mut self.has_pending, false) {
+        if self.pending.take().is_some() {
             self.counters.skipped_by_caller += 1;
         }
         self.critic.reset_traces();
@@ -701,7 +422,7 @@ impl<
 
     /// Whether a decision is waiting for its reward.
     pub fn has_pending(&self) -> bool {
-        self.has_pending
+        self.pending.is_some()
     }
 
     /// The deterministic action: Gaussian means clamped to range, each binary action its more
@@ -710,15 +431,13 @@ impl<
         if obs.continuous.iter().any(|x| !x.is_finite()) {
             return None;
         }
-        let pol = self
-            .actor
-            .policy(&self.state_features(obs), self.sigma, self.clamp_mask());
+        let pol = self.policy(&self.state_features(obs));
         let mut a = Action {
             continuous: [0.0; AC],
             binary: [false; AD],
         };
         for (i, (c, &m)) in a.continuous.iter_mut().zip(&pol.mu).enumerate() {
-            *c = self.denormalize(i, rbf::clamp01(m));
+            *c = self.features.denormalize(i, rbf::clamp01(m));
         }
         for (b, &p) in a.binary.iter_mut().zip(&pol.p_true) {
             *b = p >= 0.5;
@@ -728,18 +447,15 @@ impl<
 
     /// `π(true | s)` of each binary action.
     pub fn binary_probabilities(&self, obs: &Observation<SB, SC>) -> [f32; AD] {
-        self.actor
-            .policy(&self.state_features(obs), self.sigma, self.clamp_mask())
-            .p_true
+        self.policy(&self.state_features(obs)).p_true
     }
 
     /// `log π(a|s)` of the current policy (eq. 23–24), with continuous actions measured in
     /// range-normalized units and σ the current exploration width; the clamp is ignored.
     pub fn log_policy(&self, obs: &Observation<SB, SC>, action: &Action<AC, AD>) -> f32 {
-        let pol = self
-            .actor
-            .policy(&self.state_features(obs), self.sigma, self.clamp_mask());
-        crate::actor::log_policy(&pol, &self.normalize_action(action), &action.binary)
+        let pol = self.policy(&self.state_features(obs));
+        let u = self.features.normalize_action(action);
+        crate::actor::log_policy(&pol, &u, &action.binary)
     }
 
     /// Critic estimate `Q(s, a) = ωᵀφ(s, a)`.
@@ -752,114 +468,112 @@ impl<
     /// module header for the quadrature).
     pub fn state_value(&self, obs: &Observation<SB, SC>) -> f32 {
         let ps = self.state_features(obs);
-        let pol = self.actor.policy(&ps, self.sigma, self.clamp_mask());
+        let pol = self.policy(&ps);
         dot(
             &self.critic.project(&ps),
-            &self.expected_action_features(&pol),
+            &self.features.expected_action(&self.expected, &pol),
         )
     }
 
     /// Normalized state features `φ_s` (eq. 21), the actor's features; they sum to 1.
     pub fn state_features(&self, obs: &Observation<SB, SC>) -> [f32; FA] {
-        let mut ps = [0.0f32; FA];
-        ps[0] = 1.0;
-        let mut len = 1;
-        for &b in &obs.binary {
-            len = rbf::expand(&mut ps, len, &self.binary[b as usize]);
-        }
-        for (ax, &x) in self.state_axes.iter().zip(&obs.continuous) {
-            len = rbf::expand(&mut ps, len, &self.factors.at(ax.normalize(x)));
-        }
-        ps
+        self.features.state(obs)
     }
 
     /// Normalized action features `φ_a`; the critic's features are `φ_s ⊗ φ_a`, index
     /// `i · FX + j`, and sum to 1.
     pub fn action_features(&self, action: &Action<AC, AD>) -> [f32; FX] {
-        self.action_features_normalized(&self.normalize_action(action), &action.binary)
+        self.features
+            .action(&self.features.normalize_action(action), &action.binary)
+    }
+
+    /// Writes the complete learning state (weights, traces, policy, compatible weights, RNG,
+    /// schedules, counters, pending decision) into `buf` in the format of
+    /// [`crate::snapshot`]; returns the number of bytes written ([`Self::SNAPSHOT_LEN`]).
+    /// Restoring it and continuing with the same inputs reproduces the same actions bit for
+    /// bit. Hyper-parameters and ranges are not stored (they are configuration); a digest of
+    /// the ranges and widths is, so a restore into differently-defined features is refused.
+    ///
+    /// # Errors
+    /// [`ExportError::BufferTooSmall`] if `buf` is shorter than [`Self::SNAPSHOT_LEN`].
+    pub fn export(&self, buf: &mut [u8]) -> Result<usize, ExportError> {
+        let header = Header {
+            digest: self.features.digest(),
+            pending: self.pending.is_some(),
+            counters: self.counters,
+            rng: self.rng.state(),
+            sigma: self.sigma,
+            rates: [self.alpha_critic, self.alpha_actor, self.alpha_compatible],
+            trace_scale: self.critic.trace_scale(),
+        };
+        snapshot::write(buf, &Self::SHAPE, &header, |w| {
+            self.critic.save(w);
+            self.actor.save(w);
+            self.pending.as_ref().unwrap_or(&Pending::NONE).save(w);
+            for c in &self.cycles {
+                c.save(w);
+            }
+        })
+    }
+
+    /// Restores a snapshot written by [`Self::export`] of a learner of the same type and
+    /// features. Everything is validated first; on any error the learner is untouched.
+    ///
+    /// # Errors
+    /// [`RestoreError`] says which check failed.
+    pub fn restore(&mut self, buf: &[u8]) -> Result<(), RestoreError> {
+        let (h, mut r) = snapshot::read(buf, &Self::SHAPE, self.features.digest())?;
+        // Validated: now apply, in the order of `export`.
+        self.counters = h.counters;
+        self.rng = Xoshiro128PlusPlus::from_seed(h.rng);
+        self.set_sigma(h.sigma);
+        [self.alpha_critic, self.alpha_actor, self.alpha_compatible] = h.rates;
+        self.critic.load(&mut r, h.trace_scale);
+        self.actor.load(&mut r);
+        let pending = Pending::load(&mut r);
+        self.pending = h.pending.then_some(pending);
+        for c in &mut self.cycles {
+            c.load(&mut r);
+        }
+        Ok(())
     }
 
     // ---- internals -------------------------------------------------------------------
 
+    /// The policy at state features `ps` with the current σ.
+    fn policy(&self, ps: &[f32; FA]) -> PolicyAt<AC, AD> {
+        self.actor.policy(ps, self.sigma, &self.hyper.mean_held())
+    }
+
+    /// Sets σ, rebuilding the `E_π[φ_a]` table if it changed.
+    fn set_sigma(&mut self, sigma: f32) {
+        if sigma != self.sigma {
+            self.sigma = sigma;
+            self.expected = ExpectedFactors::new(self.features.unit_axis(), sigma);
+        }
+    }
+
     fn reject(&mut self, why: Rejected) -> Rejected {
-        self.has_pending = false;
+        self.pending = None;
         self.critic.reset_traces();
         self.counters.skipped_non_finite += 1;
         why
     }
 
-    fn denormalize(&self, i: usize, u: f32) -> f32 {
-        match self.action_ranges.get(i) {
-            Some(r) => r.min + (r.max - r.min) * u,
-            None => u,
-        }
-    }
-
-    fn normalize_action(&self, action: &Action<AC, AD>) -> [f32; AC] {
-        let mut u = [0.0f32; AC];
-        for ((ui, ax), &x) in u.iter_mut().zip(&self.action_axes).zip(&action.continuous) {
-            *ui = ax.normalize(x);
-        }
-        u
-    }
-
-    fn action_features_normalized(&self, u: &[f32; AC], binary: &[bool; AD]) -> [f32; FX] {
-        let mut pa = [0.0f32; FX];
-        pa[0] = 1.0;
-        let mut len = 1;
-        for &ui in u {
-            len = rbf::expand(&mut pa, len, &self.factors.at(ui));
-        }
-        for &b in binary {
-            len = rbf::expand(&mut pa, len, &self.binary[b as usize]);
-        }
-        pa
-    }
-
-    /// `E_π[φ_a]` at a state (see module header).
-    fn expected_action_features(&self, pol: &PolicyAt<AC, AD>) -> [f32; FX] {
-        let mut pa = [0.0f32; FX];
-        pa[0] = 1.0;
-        let mut len = 1;
-        for &m in &pol.mu {
-            len = rbf::expand(&mut pa, len, &self.expected.at(m));
-        }
-        for &p in &pol.p_true {
-            let [f0, f1] = self.binary;
-            let f = [(1.0 - p) * f0[0] + p * f1[0], (1.0 - p) * f0[1] + p * f1[1]];
-            len = rbf::expand(&mut pa, len, &f);
-        }
-        pa
-    }
-
     /// Draws an action in the signals' units.
     fn sample(&mut self, pol: &PolicyAt<AC, AD>) -> Action<AC, AD> {
-        let mut u = [0.0f32; AC];
-        let mut i = 0;
-        while i < AC {
-            let (z0, z1) = math::standard_normal_pair(&mut self.rng);
-            u[i] = rbf::clamp01(pol.mu[i] + pol.sigma * z0);
-            if i + 1 < AC {
-                u[i + 1] = rbf::clamp01(pol.mu[i + 1] + pol.sigma * z1);
-            }
-            i += 2;
+        let (u, binary) = pol.sample(&mut self.rng);
+        let mut continuous = [0.0; AC];
+        for (k, (c, &ui)) in continuous.iter_mut().zip(&u).enumerate() {
+            *c = self.features.denormalize(k, ui);
         }
-        let mut action = Action {
-            continuous: [0.0; AC],
-            binary: [false; AD],
-        };
-        for (k, (c, &ui)) in action.continuous.iter_mut().zip(&u).enumerate() {
-            *c = self.denormalize(k, ui);
-        }
-        for (b, &p) in action.binary.iter_mut().zip(&pol.p_true) {
-            *b = math::uniform(&mut self.rng) < p;
-        }
-        action
+        Action { continuous, binary }
     }
 
-    /// SARSA(λ) + actor update for the transition from the pending decision; `next` is `None`
-    /// at a terminal state. Weights are touched only after every number has been found
-    /// finite. Returns the outcome and, after an update, `ωᵀφ_s(next)` with the new weights.
+    /// SARSA(λ) + actor update for the transition from the pending decision
+    /// ([`Outcome::Started`] if none is pending); `next` is `None` at a terminal state.
+    /// Weights are touched only after every number has been found finite. Returns the outcome
+    /// and, after an update, `ωᵀφ_s(next)` with the new weights.
     fn learn(
         &mut self,
         reward: f32,
@@ -867,6 +581,9 @@ impl<
         took_effect: &[bool; AC],
         next: Option<(&[f32; FA], &[f32; FX], &[f32; FX])>,
     ) -> (Outcome, Option<[f32; FX]>) {
+        let Some(prev) = &self.pending else {
+            return (Outcome::Started, None);
+        };
         if !reward.is_finite() {
             return (self.skip_non_finite(SkipReason::NonFiniteReward), None);
         }
@@ -876,8 +593,7 @@ impl<
                 None,
             );
         }
-        let applied_u = self.normalize_action(applied);
-        let prev = &self.pending;
+        let applied_u = self.features.normalize_action(applied);
         let unchanged = applied.binary == prev.action.binary
             && applied
                 .continuous
@@ -888,7 +604,7 @@ impl<
         let pa_prev = if unchanged {
             &prev.pa
         } else {
-            computed = self.action_features_normalized(&applied_u, &applied.binary);
+            computed = self.features.action(&applied_u, &applied.binary);
             &computed
         };
         let gamma = self.hyper.gamma;
@@ -927,8 +643,8 @@ impl<
             None => [0.0; FA],
         };
         let mut per_decision = *took_effect;
-        for (k, e) in per_decision.iter_mut().enumerate() {
-            *e &= !crate::actor::bit(self.hyper.cycle_credit, k);
+        for (e, &credit) in per_decision.iter_mut().zip(&self.hyper.credit) {
+            *e &= credit == Credit::PerDecision;
         }
         let u = self.critic.update(
             &prev.ps,
@@ -946,18 +662,22 @@ impl<
             &per_decision,
             advantage,
             self.hyper.actor_update,
-            self.clamp_mask(),
+            &self.hyper.mean_held(),
             self.alpha_actor,
             self.alpha_compatible,
         );
-        for (k, (cycle, &effect)) in self.cycles.iter_mut().zip(took_effect).enumerate() {
-            if effect && crate::actor::bit(self.hyper.cycle_credit, k) {
-                cycle.latch = crate::cycle::Latch {
+        let latches = self
+            .cycles
+            .iter_mut()
+            .zip(took_effect)
+            .zip(&self.hyper.credit);
+        for (((cycle, &effect), &credit), &mu) in latches.zip(&prev.pol.mu) {
+            if effect && credit == Credit::Cycle {
+                cycle.latch(Latch {
                     ps: prev.ps,
-                    mu: prev.pol.mu.get(k).copied().unwrap_or(0.5),
+                    mu,
                     sigma: prev.pol.sigma,
-                    valid: true,
-                };
+                });
             }
         }
         self.counters.updates += 1;
@@ -977,61 +697,5 @@ impl<
     }
 }
 
-/// Smallest exploration σ (fraction of range): keeps the Gaussian score `(a − μ)/σ²` ≤ 10⁶.
-pub const MIN_SIGMA: f32 = 1e-3;
-/// Allowed RBF widths (fraction of the center spacing): keeps every `β` finite and positive.
-pub const WIDTHS: core::ops::RangeInclusive<f32> = 0.1..=10.0;
-
-fn checked_inv_span(r: &Range) -> Option<f32> {
-    let span = r.max - r.min;
-    let inv = 1.0 / span;
-    (r.min.is_finite() && r.max.is_finite() && span > 0.0 && span.is_finite() && inv.is_finite())
-        .then_some(inv)
-}
-
-fn validate_hyper(h: &HyperParameters) -> Result<(), ConfigError> {
-    let bad = |name| Err(ConfigError::HyperParameter { name });
-    let unit = |x: f32| (0.0..=1.0).contains(&x);
-    let rate = |x: f32| x.is_finite() && x >= 0.0;
-    let pos = |x: f32| x.is_finite() && x > 0.0;
-    if !unit(h.gamma) {
-        return bad("gamma");
-    }
-    if !unit(h.lambda) || h.gamma * h.lambda >= 1.0 {
-        return bad("lambda");
-    }
-    if !rate(h.critic_alpha) {
-        return bad("critic_alpha");
-    }
-    if !rate(h.actor_alpha) {
-        return bad("actor_alpha");
-    }
-    if !rate(h.cycle_alpha) {
-        return bad("cycle_alpha");
-    }
-    if !rate(h.cycle_baseline_alpha) || h.cycle_baseline_alpha > 1.0 {
-        return bad("cycle_baseline_alpha");
-    }
-    if !rate(h.compatible_alpha) {
-        return bad("compatible_alpha");
-    }
-    if h.alpha_decay_episodes.is_nan() || h.alpha_decay_episodes <= 0.0 {
-        return bad("alpha_decay_episodes");
-    }
-    if !((MIN_SIGMA..=1.0).contains(&h.sigma)) {
-        return bad("sigma");
-    }
-    if !(pos(h.sigma_decay) && h.sigma_decay <= 1.0) {
-        return bad("sigma_decay");
-    }
-    if !((MIN_SIGMA..=h.sigma).contains(&h.sigma_min)) {
-        return bad("sigma_min");
-    }
-    if !(WIDTHS.contains(&h.continuous_width)) {
-        return bad("continuous_width");
-    }
-    if !(WIDTHS.contains(&h.binary_width)) {
-        return bad("binary_width");
-    }
-    Ok(())
-}
+#[cfg(test)]
+mod tests;

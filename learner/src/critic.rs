@@ -27,6 +27,8 @@
 //! loop only when the bound says a weight could cross the limit, so the common step has no
 //! per-weight clamp. Traces stay in `[0, 1/(1−γλ)]`. Nothing panics or allocates.
 
+use crate::codec::{Reader, Writer};
+
 /// Bound on every weight (critic, actor, compatible weights).
 pub const WEIGHT_LIMIT: f32 = 1.0e9;
 
@@ -50,7 +52,7 @@ pub(crate) struct Critic<const FA: usize, const FX: usize> {
     /// Scaled traces `ê`; the traces are `e = scale · ê`.
     pub(crate) e_hat: [[f32; FX]; FA],
     /// Trace scale, in `(2⁻²⁰, 1]`.
-    pub(crate) scale: f32,
+    scale: f32,
     /// Upper bound on `max |ω|` (sound, possibly loose).
     w_bound: f32,
     /// Upper bound on `max e`.
@@ -76,8 +78,33 @@ impl<const FA: usize, const FX: usize> Critic<FA, FX> {
         self.e_bound = 0.0;
     }
 
+    /// Number of `f32`s of [`Self::save`]: ω, then the scaled traces ê.
+    pub(crate) const SNAPSHOT_F32S: usize = 2 * FA * FX;
+
+    /// The trace scale `c` (traces are `e = c·ê`), stored beside [`Self::save`]'s arrays.
+    pub(crate) fn trace_scale(&self) -> f32 {
+        self.scale
+    }
+
+    /// Writes ω, then ê, row by row ([`crate::snapshot`]).
+    pub(crate) fn save(&self, w: &mut Writer<'_>) {
+        for row in self.w.iter().chain(self.e_hat.iter()) {
+            w.f32s(row);
+        }
+    }
+
+    /// Reads what [`Self::save`] wrote, with trace scale `scale`, and recomputes the bounds.
+    /// The caller has validated the values (finite, within the weight limit, `scale > 0`).
+    pub(crate) fn load(&mut self, r: &mut Reader<'_>, scale: f32) {
+        for row in self.w.iter_mut().chain(self.e_hat.iter_mut()) {
+            r.f32s(row);
+        }
+        self.scale = scale;
+        self.recompute_bounds();
+    }
+
     /// Recomputes the bounds from the stored values (after a restore).
-    pub(crate) fn recompute_bounds(&mut self) {
+    fn recompute_bounds(&mut self) {
         let mut wb = 0.0f32;
         for &w in self.w.iter().flatten() {
             wb = wb.max(crate::math::abs(w));

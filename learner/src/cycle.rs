@@ -12,8 +12,8 @@
 //! litre).
 //!
 //! # What is learned
-//! For each continuous action `k` the caller selects ([`crate::HyperParameters::cycle_credit`])
-//! the learner keeps, in the same normalized RBF state features `φ_s` as the actor:
+//! For each continuous action `k` with [`crate::Credit::Cycle`]
+//! ([`crate::HyperParameters::credit`]) the learner keeps, in the same normalized RBF state features `φ_s` as the actor:
 //! - the latch: `φ_s`, `μ_k` and σ of the decision whose value a cycle latched;
 //! - a baseline `b_k(s) = v_kᵀ φ_s` of the cycle reward, fitted by normalized LMS (the first
 //!   reward sets it everywhere, since `Σ φ_s = 1`);
@@ -34,6 +34,7 @@
 //! # Guarantees
 //! No allocation, no panic; non-finite rewards, values or steps change nothing.
 
+use crate::codec::{Reader, Writer};
 use crate::critic::clamp_weight;
 
 /// Largest normalized advantage used in a step.
@@ -59,46 +60,55 @@ pub enum CycleOutcome {
 /// A latched decision of one continuous action, waiting for its cycle's reward.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Latch<const FA: usize> {
+    /// State features of the decision.
     pub(crate) ps: [f32; FA],
+    /// Its Gaussian mean along the action (normalized units).
     pub(crate) mu: f32,
+    /// Its exploration σ (normalized units).
     pub(crate) sigma: f32,
-    pub(crate) valid: bool,
 }
 
 /// Per continuous action: its latch, baseline and advantage scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct CycleCredit<const FA: usize> {
-    pub(crate) latch: Latch<FA>,
-    pub(crate) baseline: [f32; FA],
-    pub(crate) mean_square: f32,
-    /// The baseline has seen a reward.
-    pub(crate) started: bool,
-}
-
-/// Number of `f32`s of one [`CycleCredit`] in a snapshot: latch flag, μ, σ, mean square,
-/// started flag, then latch `φ_s` and the baseline weights.
-pub(crate) const fn snapshot_f32s(fa: usize) -> usize {
-    5 + 2 * fa
+    latch: Option<Latch<FA>>,
+    /// Weights `v` of the baseline `b(s) = vᵀφ_s`, once a cycle's reward has set them.
+    baseline: Option<[f32; FA]>,
+    mean_square: f32,
 }
 
 impl<const FA: usize> CycleCredit<FA> {
+    /// Number of `f32`s of [`Self::save`]: latch present (0.0/1.0), latched μ, latched σ,
+    /// advantage mean square, baseline started (0.0/1.0), latched `φ_s`, baseline weights.
+    pub(crate) const SNAPSHOT_F32S: usize = 5 + 2 * FA;
+
     pub(crate) const fn new() -> Self {
         Self {
-            latch: Latch {
-                ps: [0.0; FA],
-                mu: 0.0,
-                sigma: 1.0,
-                valid: false,
-            },
-            baseline: [0.0; FA],
+            latch: None,
+            baseline: None,
             mean_square: 0.0,
-            started: false,
         }
     }
 
+    /// Latches a decision (replacing one that is waiting).
+    pub(crate) fn latch(&mut self, latch: Latch<FA>) {
+        self.latch = Some(latch);
+    }
+
+    /// Whether a decision is latched.
+    pub(crate) fn is_latched(&self) -> bool {
+        self.latch.is_some()
+    }
+
+    /// Drops the latched decision; returns whether one was latched.
+    pub(crate) fn discard(&mut self) -> bool {
+        self.latch.take().is_some()
+    }
+
     /// One cycle's reward `reward` for the latched sample `applied_u` (normalized); returns the
-    /// advantage and the step to take on `θ_kᵀφ` (`None`: nothing latched or not finite).
-    /// Consumes the latch and updates the baseline and the advantage scale.
+    /// advantage, the latched state features and the step to take on `θ_kᵀφ` (`None`: nothing
+    /// latched or not finite). Consumes the latch and updates the baseline and the advantage
+    /// scale.
     pub(crate) fn outcome(
         &mut self,
         reward: f32,
@@ -106,19 +116,12 @@ impl<const FA: usize> CycleCredit<FA> {
         alpha: f32,
         baseline_alpha: f32,
     ) -> Option<(f32, [f32; FA], f32)> {
-        if !self.latch.valid {
-            return None;
-        }
-        self.latch.valid = false;
-        let l = self.latch;
+        let l = self.latch.take()?;
         if !(reward.is_finite() && applied_u.is_finite() && l.sigma > 0.0) {
             return None;
         }
-        if !self.started {
-            self.baseline = [reward; FA];
-            self.started = true;
-        }
-        let b = crate::critic::dot(&self.baseline, &l.ps);
+        let baseline = self.baseline.get_or_insert([reward; FA]);
+        let b = crate::critic::dot(baseline, &l.ps);
         let advantage = reward - b;
         let ms =
             (1.0 - MEAN_SQUARE_RATE) * self.mean_square + MEAN_SQUARE_RATE * advantage * advantage;
@@ -135,9 +138,42 @@ impl<const FA: usize> CycleCredit<FA> {
             return None;
         }
         self.mean_square = ms;
-        for (v, &p) in self.baseline.iter_mut().zip(&l.ps) {
+        for (v, &p) in baseline.iter_mut().zip(&l.ps) {
             *v = clamp_weight(*v + fit * p);
         }
         Some((advantage, l.ps, step))
+    }
+
+    /// Writes the credit's state ([`Self::SNAPSHOT_F32S`] values; an absent latch or
+    /// baseline as zeros, with σ = 1).
+    pub(crate) fn save(&self, w: &mut Writer<'_>) {
+        let (ps, mu, sigma) = match &self.latch {
+            Some(l) => (&l.ps, l.mu, l.sigma),
+            None => (&[0.0; FA], 0.0, 1.0),
+        };
+        w.flag(self.latch.is_some());
+        w.f32(mu);
+        w.f32(sigma);
+        w.f32(self.mean_square);
+        w.flag(self.baseline.is_some());
+        w.f32s(ps);
+        w.f32s(self.baseline.as_ref().unwrap_or(&[0.0; FA]));
+    }
+
+    /// Reads what [`Self::save`] wrote (values validated by the caller).
+    pub(crate) fn load(&mut self, r: &mut Reader<'_>) {
+        let latched = r.flag();
+        let mut latch = Latch {
+            ps: [0.0; FA],
+            mu: r.f32(),
+            sigma: r.f32(),
+        };
+        self.mean_square = r.f32();
+        let started = r.flag();
+        r.f32s(&mut latch.ps);
+        let mut baseline = [0.0; FA];
+        r.f32s(&mut baseline);
+        self.latch = latched.then_some(latch);
+        self.baseline = started.then_some(baseline);
     }
 }

@@ -10,13 +10,24 @@
 //!   actor-critic (eq. 22) updates.
 //! - [`cycle`]: cycle-level (semi-Markov) credit for continuous actions that a caller latches
 //!   at an event and that act for a whole cycle, such as a pump's priming time.
-//! - [`ActorCritic`]: the learner the control program calls once per decision.
-//! - [`snapshot`]: a flat, versioned, checksummed byte form for persistence.
+//! - [`config`]: what a learner is built from ([`Config`], [`HyperParameters`], [`Range`],
+//!   [`Credit`]) and why a configuration is refused.
+//! - [`io`]: what crosses the API at each decision ([`Observation`], [`Action`],
+//!   [`Decision`], [`Outcome`], [`Counters`]).
+//! - [`ActorCritic`] ([`agent`]): the learner the control program calls once per decision;
+//!   its fixed feature map (which signal goes to which RBF axis) is a private module.
+//! - [`snapshot`]: a flat, versioned, checksummed byte form for persistence, over a leaf
+//!   byte codec with CRC-32.
+//!
+//! One decision flows: observation → state features `φ_s` → policy `π(·|s)` (actor) → action
+//! drawn; then SARSA(λ) on the previous pair with the reward it earned (critic), and the actor
+//! step with the advantage estimated from the critic (see [`agent`]).
 //!
 //! Only weights are learned; centers and widths are fixed from the signal ranges, as the paper
 //! proposes for PLCs (section 4). All sizes are const generics, all storage fixed arrays of
 //! `f32`; there is no clock, no allocation, no `unsafe`, and no panic on any number (non-finite
-//! inputs are rejected or skipped and counted; see [`agent`]).
+//! inputs are rejected or skipped and counted; see [`agent`]). Random numbers come from
+//! `rand_xoshiro`'s xoshiro128++ through `rand`'s `Rng` trait.
 //!
 //! ```
 //! use learner::{Action, Config, HyperParameters, Observation, PaperLearner, Range};
@@ -40,20 +51,22 @@
 
 pub mod actor;
 pub mod agent;
+mod codec;
+pub mod config;
 pub mod critic;
 pub mod cycle;
+mod features;
+pub mod io;
 mod math;
 pub mod rbf;
 pub mod snapshot;
 
 pub use actor::ActorUpdate;
-pub use agent::{
-    Action, ActorCritic, Advantage, Config, ConfigError, Counters, Decision, HyperParameters,
-    MIN_SIGMA, Observation, Outcome, PaperLearner, Range, Rejected, SkipReason, WIDTHS,
+pub use agent::{ActorCritic, PaperLearner};
+pub use config::{
+    Advantage, Config, ConfigError, Credit, HyperParameters, MIN_SIGMA, Range, WIDTHS,
 };
 pub use critic::{Traces, WEIGHT_LIMIT};
 pub use cycle::CycleOutcome;
+pub use io::{Action, Counters, Decision, Observation, Outcome, Rejected, SkipReason};
 pub use snapshot::{ExportError, RestoreError};
-
-#[cfg(test)]
-mod tests;

@@ -1,5 +1,6 @@
 //! Scalar maths without `std`: `exp`, `ln`, `sqrt` from `micromath`, uniform and Gaussian
-//! sampling from a `rand_xoshiro` generator.
+//! sampling from any generator behind `rand`'s [`Rng`] trait (the learner's is `rand_xoshiro`'s
+//! xoshiro128++).
 //!
 //! # Guarantees
 //! - Nothing here panics or allocates. Every function is total on `f32` (NaN in gives NaN out,
@@ -24,8 +25,7 @@
 //! - [`standard_normal_pair`]: Marsaglia's polar method; exact in distribution up to the
 //!   error of `ln`/`sqrt` above.
 
-use rand_xoshiro::Xoshiro128PlusPlus;
-use rand_xoshiro::rand_core::Rng;
+use rand::{Rng, RngExt};
 
 /// `e^x` (micromath).
 #[inline]
@@ -67,10 +67,13 @@ pub(crate) fn abs(x: f32) -> f32 {
     f32::from_bits(x.to_bits() & 0x7fff_ffff)
 }
 
-/// Uniform in `[0, 1)` with 24 random bits (every value is an exact `f32`).
+/// Uniform in `[0, 1)` with 24 random bits, `rand`'s standard `f32`: the top 24 bits of one
+/// `next_u32`, times 2⁻²⁴ (every value is an exact `f32`; pinned by
+/// `tests::uniform_is_the_top_24_bits_of_next_u32`, so the learner's numbers do not depend on
+/// `rand`'s version).
 #[inline]
-pub(crate) fn uniform(rng: &mut Xoshiro128PlusPlus) -> f32 {
-    (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
+pub(crate) fn uniform<R: Rng + ?Sized>(rng: &mut R) -> f32 {
+    rng.random::<f32>()
 }
 
 /// Upper bound on the rejection loop of the polar method. The probability of a rejection is
@@ -79,7 +82,7 @@ pub(crate) fn uniform(rng: &mut Xoshiro128PlusPlus) -> f32 {
 const POLAR_MAX_TRIES: u32 = 64;
 
 /// Two independent standard normal samples (Marsaglia's polar method).
-pub(crate) fn standard_normal_pair(rng: &mut Xoshiro128PlusPlus) -> (f32, f32) {
+pub(crate) fn standard_normal_pair<R: Rng + ?Sized>(rng: &mut R) -> (f32, f32) {
     for _ in 0..POLAR_MAX_TRIES {
         let u = 2.0 * uniform(rng) - 1.0;
         let v = 2.0 * uniform(rng) - 1.0;
@@ -95,7 +98,20 @@ pub(crate) fn standard_normal_pair(rng: &mut Xoshiro128PlusPlus) -> (f32, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand_xoshiro::rand_core::SeedableRng;
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro128PlusPlus;
+
+    /// `uniform` is bit for bit `(next_u32() >> 8) · 2⁻²⁴`, the conversion the learner's
+    /// figures were made with.
+    #[test]
+    fn uniform_is_the_top_24_bits_of_next_u32() {
+        let mut a = Xoshiro128PlusPlus::seed_from_u64(3);
+        let mut b = a.clone();
+        for _ in 0..100_000 {
+            let want = (b.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
+            assert_eq!(uniform(&mut a).to_bits(), want.to_bits());
+        }
+    }
 
     /// The accuracy figures stated in the module header, measured on dense grids.
     #[test]

@@ -146,7 +146,7 @@ fn invalid_configurations_are_refused_with_the_field_named() {
             hp("binary_width"),
         ),
     ];
-    let more: Vec<(HyperParameters, ConfigError)> = vec![
+    let more: Vec<(HyperParameters<3>, ConfigError)> = vec![
         (
             HyperParameters {
                 sigma: 1e-4,

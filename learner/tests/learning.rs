@@ -2,8 +2,8 @@
 //! and on a continuous quadratic bandit, determinism of the action sequence.
 
 use learner::{
-    Action, ActorCritic, ActorUpdate, Config, CycleOutcome, HyperParameters, Observation, Outcome,
-    PaperLearner, Range, Traces,
+    Action, ActorCritic, ActorUpdate, Config, Credit, CycleOutcome, HyperParameters, Observation,
+    Outcome, PaperLearner, Range, Traces,
 };
 use rand_xoshiro::Xoshiro128PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
@@ -232,13 +232,13 @@ fn actor_finds_optimum_of_quadratic_bandit() {
 /// container full at 4 s), reported 5 decisions later through `cycle_outcome`. The
 /// per-decision reward is noise only. Returns the greedy priming time after `cycles` cycles
 /// and how many cycles were learned from.
-fn latched_pump(cycle_credit: u32, cycles: usize) -> (f32, u32) {
+fn latched_pump(credit: Credit, cycles: usize) -> (f32, u32) {
     let hyper = HyperParameters {
         alpha_decay_episodes: f32::INFINITY,
         sigma: 0.2,
         sigma_decay: 0.99,
         sigma_min: 0.01,
-        cycle_credit,
+        credit: [credit],
         cycle_alpha: 0.005,
         ..HyperParameters::default()
     };
@@ -292,13 +292,13 @@ fn latched_pump(cycle_credit: u32, cycles: usize) -> (f32, u32) {
 /// get within 1.5 s (measured: 3.93 s and 7.60 s).
 #[test]
 fn cycle_credit_finds_a_latched_interior_optimum() {
-    let (t, learned) = latched_pump(0b1, 1500);
+    let (t, learned) = latched_pump(Credit::Cycle, 1500);
     assert!((t - 4.0).abs() < 0.4, "cycle credit: greedy priming {t} s");
     assert_eq!(
         learned, 1499,
         "every cycle but the last is reported before the end"
     );
-    let (t, learned) = latched_pump(0, 1500);
+    let (t, learned) = latched_pump(Credit::PerDecision, 1500);
     assert!(
         (t - 4.0).abs() > 1.5,
         "per-decision actor: greedy priming {t} s"
@@ -314,7 +314,7 @@ fn cycle_outcome_refusals() {
         state_ranges: [],
         action_ranges: [Range::new(0.0, 15.0)],
         hyper: HyperParameters {
-            cycle_credit: 0b1,
+            credit: [Credit::Cycle],
             ..HyperParameters::default()
         },
     };
@@ -337,14 +337,12 @@ fn cycle_outcome_refusals() {
     assert_eq!(l.greedy_action(&obs).unwrap(), before);
     // No cycle credit for action 0: its latch is never kept.
     let mut cfg = cfg;
-    cfg.hyper.cycle_credit = 0;
+    cfg.hyper.credit = [Credit::PerDecision];
     let mut m = Quadratic::new(&cfg, 1).unwrap();
     let d = m.step(&obs, 0.0, &a0).unwrap();
     m.step_with_effect(&obs, 0.0, &d.action, &[true]).unwrap();
     assert_eq!(m.cycle_outcome(0, -1.0, 5.0), CycleOutcome::NotLatched);
-    // A mask naming an action that does not exist is refused at construction.
-    cfg.hyper.cycle_credit = 0b10;
-    assert!(Quadratic::new(&cfg, 1).is_err());
+    // A setting for an action that does not exist does not compile (`Credit`'s doc test).
 }
 
 fn paper_config() -> Config<2, 3> {

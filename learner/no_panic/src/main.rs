@@ -5,7 +5,7 @@
 #![no_main]
 #![deny(unsafe_op_in_unsafe_fn)]
 
-use learner::{Action, Config, HyperParameters, Observation, PaperLearner, Range};
+use learner::{Action, Config, Credit, HyperParameters, Observation, PaperLearner, Range};
 
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
@@ -34,8 +34,14 @@ pub extern "C" fn learner_no_panic_entry(
         ],
         hyper: HyperParameters {
             sigma: r,
-            // run-time mask and flags: cycle credit for some actions, means held in range
-            cycle_credit: seed as u32 & 0b111,
+            // run-time settings: cycle credit for some actions, means held in range
+            credit: [0, 1, 2].map(|k| {
+                if seed >> k & 1 == 1 {
+                    Credit::Cycle
+                } else {
+                    Credit::PerDecision
+                }
+            }),
             mean_in_range: x > 2.0,
             ..HyperParameters::default()
         },

@@ -82,7 +82,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use learner::{ActorUpdate, Advantage, HyperParameters, Observation, Outcome, Range, Traces};
+use learner::{
+    ActorUpdate, Advantage, Credit, HyperParameters, Observation, Outcome, Range, Traces,
+};
 
 use super::{Action, Controller, PeriodOutcome, PlantConstants, ProcessInputs};
 use crate::episode::{EpisodeRecord, MeterCounters};
@@ -249,7 +251,7 @@ impl Default for LearnedHyper {
 }
 
 impl LearnedHyper {
-    fn to_learner(self) -> HyperParameters {
+    fn to_learner(self) -> HyperParameters<3> {
         HyperParameters {
             gamma: self.gamma,
             lambda: self.lambda,
@@ -276,8 +278,12 @@ impl LearnedHyper {
             sigma_decay: self.sigma_decay,
             sigma_min: self.sigma_min,
             mean_in_range: self.mean_in_range,
-            // Bits 0 and 1: the two priming times (the belt speed, bit 2, acts every scan).
-            cycle_credit: if self.priming_cycle_credit { 0b011 } else { 0 },
+            // The two priming times; the belt speed acts every scan.
+            credit: if self.priming_cycle_credit {
+                [Credit::Cycle, Credit::Cycle, Credit::PerDecision]
+            } else {
+                [Credit::PerDecision; 3]
+            },
             cycle_alpha: self.cycle_alpha,
             cycle_baseline_alpha: self.cycle_baseline_alpha,
             ..HyperParameters::default()

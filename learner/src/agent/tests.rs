@@ -3,8 +3,8 @@
 
 use crate::actor::{Actor, ActorUpdate, PolicyAt};
 use crate::*;
+use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro128PlusPlus;
-use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
 fn paper_config() -> Config<2, 3> {
     Config {
@@ -82,11 +82,8 @@ fn score_matches_finite_differences() {
             binary: [bit],
         };
         let ps = base.state_features(&obs);
-        let pol = base.actor.policy(&ps, base.sigma, 0);
-        let mut u = [0.0f32; 3];
-        for i in 0..3 {
-            u[i] = base.action_axes[i].normalize(cont[i]);
-        }
+        let pol = base.actor.policy(&ps, base.sigma, &[false; 3]);
+        let u = base.features.normalize_action(&action);
         let coef = Actor::<36, 3, 1>::score_coefficients(&pol, &u, &[bit]);
         // Continuous parameters θ_c[k][i]
         for k in 0..3 {
@@ -137,7 +134,7 @@ fn policy_values_at_known_parameters() {
         binary: [true, false],
         continuous: [33.0, 81.0],
     };
-    let pol: PolicyAt<3, 1> = l.actor.policy(&l.state_features(&obs), 0.2, 0);
+    let pol: PolicyAt<3, 1> = l.actor.policy(&l.state_features(&obs), 0.2, &[false; 3]);
     for m in pol.mu {
         assert!((m - 0.5).abs() < 1e-6);
     }
@@ -442,8 +439,8 @@ fn mean_in_range_clamps_the_mean_and_projects_the_step() {
         for x in actor.theta.c[0].iter_mut() {
             *x = theta;
         }
-        let mask = if in_range { u32::MAX } else { 0 };
-        let pol = actor.policy(&ps, sigma, mask);
+        let held = [in_range; 3];
+        let pol = actor.policy(&ps, sigma, &held);
         assert!((pol.mu[0] - want_mu).abs() < 1e-5, "μ for θ {theta}");
         actor.update(
             &ps,
@@ -453,7 +450,7 @@ fn mean_in_range_clamps_the_mean_and_projects_the_step() {
             &[true; 3],
             adv,
             ActorUpdate::PolicyGradient,
-            mask,
+            &held,
             alpha,
             0.0,
         );
