@@ -249,3 +249,82 @@ fn a_cycle_completed_in_a_bad_period_drops_its_latch() {
     l.decide(&inputs(3), 1.5, Some(&good));
     assert_eq!(l.counters().cycle_updates, 0);
 }
+
+/// The retain files' identity is an explicit byte encoding, fixed per configuration: a table
+/// of known configurations and their identities and kind tags (CRC-32 of the identity), so a
+/// change of either is a deliberate one; and different configurations differ.
+#[test]
+fn retain_identity_is_stable_and_tells_configurations_apart() {
+    let of = |state| {
+        Learned::new(
+            LearnedConfig {
+                state,
+                ..LearnedConfig::default()
+            },
+            0,
+        )
+        .expect("valid")
+    };
+    // "LR", identity layout 1, state code, snapshot format 2 (LE), snapshot length (u32 LE).
+    let table = [
+        (
+            StateChoice::Paper,
+            [b'L', b'R', 1, 1, 2, 0, 0xD0, 0x48, 0x00, 0x00], // 18 640 bytes
+            0x4460_2968u32,
+        ),
+        (
+            StateChoice::PaperWithDosing,
+            [b'L', b'R', 1, 2, 2, 0, 0x70, 0xD5, 0x00, 0x00], // 54 640 bytes
+            0xCD28_0153u32,
+        ),
+    ];
+    for (state, identity, kind) in table {
+        let l = of(state);
+        assert_eq!(l.retain_identity(), identity, "{state:?}");
+        assert_eq!(
+            l.retain_kind(),
+            kind,
+            "{state:?}: {:#010x}",
+            l.retain_kind()
+        );
+    }
+    assert_ne!(
+        of(StateChoice::Paper).retain_kind(),
+        of(StateChoice::PaperWithDosing).retain_kind()
+    );
+    // The seed, the reward and the hyper-parameters are not part of the shape.
+    let mut other = LearnedConfig::default();
+    other.hyper.sigma = 0.3;
+    other.reward_scale = 2.0;
+    let l = Learned::new(other, 9).expect("valid");
+    assert_eq!(l.retain_kind(), of(StateChoice::Paper).retain_kind());
+}
+
+/// A refused restore changes nothing, the pending decision's reward mark included: the
+/// learner goes on exactly like a copy that was never asked, learning from the very next
+/// period.
+#[test]
+fn a_refused_restore_changes_nothing() {
+    let mut a = Learned::new(LearnedConfig::default(), 6).expect("valid");
+    let mut prev = None;
+    for k in 0..20 {
+        let d = a.decide(&inputs(k), f64::from(k) * 0.5, prev.as_ref());
+        prev = Some(outcome(d, false, true));
+    }
+    let mut b = a.clone();
+    let mut corrupt = a.export();
+    corrupt[200] ^= 0x10;
+    assert!(b.restore(&corrupt).is_err(), "bad checksum");
+    assert!(b.restore(&corrupt[1..]).is_err(), "wrong length");
+    let (mut pa, mut pb) = (prev, prev);
+    for k in 20..40 {
+        let da = a.decide(&inputs(k), f64::from(k) * 0.5, pa.as_ref());
+        let db = b.decide(&inputs(k), f64::from(k) * 0.5, pb.as_ref());
+        assert_eq!(da, db, "decision {k}");
+        pa = Some(outcome(da, false, true));
+        pb = Some(outcome(db, false, true));
+    }
+    assert_eq!(a.counters(), b.counters());
+    assert_eq!(b.counters().skipped_not_good, 0);
+    assert_eq!(a.export(), b.export());
+}

@@ -2,8 +2,8 @@
 //!
 //! # The MDP (paper Table 1, eq. 35)
 //! - **State** ([`StateChoice::Paper`], the default): buffer 2 and dosing buffer 3 full
-//!   switches (binary, two RBFs each; see the deviations) and the mini hopper 1 and 2 levels (continuous, three RBFs each)
-//!   — Table 1's four sensors. [`StateChoice::PaperWithDosing`] adds the dosing buffer 3 level
+//!   switches (binary, two RBFs each; see the deviations) and the mini hopper 1 and 2 levels
+//!   (continuous, three RBFs each) — Table 1's four sensors. [`StateChoice::PaperWithDosing`] adds the dosing buffer 3 level
 //!   (from its weight) as a third continuous input.
 //! - **Actions**: vacuum pump 1 and 2 priming times and the belt conveyor speed (continuous,
 //!   Gaussian policy, eq. 24) and the vibration conveyor on/off (Gibbs, eq. 23). The learner
@@ -24,25 +24,23 @@
 //!     learns, and
 //!     because the interlocks often apply *less* than was decided (a refused pump start is
 //!     applied as 0 s, a stopped belt as 0 rpm), a positively biased advantage times the
-//!     score `(a_applied − μ)` drags every mean down. Measured (README, 10 seeds): with
-//!     `m = D` the learner ends at 2.11× the energy limit; with `m = −shortfall` at 1.002×.
+//!     score `(a_applied − μ)` drags every mean down. The README's results compare the
+//!     three readings.
 //!   - [`RewardChoice::Delivered`]: `m = D`, the runtime's reading
 //!     ([`crate::episode::RewardWeights`]).
 //!   - [`RewardChoice::ModuleFlow`]: eq. 35 per transport stage and summed, from the level
 //!     signals, `m = 5·D + ΔV_mh1 + 2·ΔV_b2 + 3·ΔV_mh2 + 4·ΔV_b3` (a potential-based shaping
-//!     of `m = D`, Ng et al. 1999). Measured: the learner switches the pumps off and the
-//!     demand goes short (the credit of a pump cycle arrives at its discharge, after the
-//!     energy and the source hopper's drop, beyond γ = 0.9's horizon).
+//!     of `m = D`, Ng et al. 1999).
 //!
 //! - **Cycle reward** of the priming times ([`LearnedHyper::priming_cycle_credit`], default
 //!   on): a priming time is latched when a pump cycle starts and decides that whole cycle,
 //!   seconds later, which the per-decision actor cannot credit (the Table 1 state does not
 //!   show the pump's phase, and a litre moved early earns nothing within γ = 0.9's horizon;
-//!   measured in the README, "How the priming times are learned": it drives both priming
-//!   times to the top of their ranges). So each latched priming time gets its own cycle's
-//!   reward, minus the cycle's energy per litre (kJ/L) as the control program measured it
-//!   ([`crate::control::PumpCycle`]), through [`learner::ActorCritic::cycle_outcome`]
-//!   ([`learner::cycle`]). A cycle that moved nothing counts as if it had moved 50 mL.
+//!   README, "How the priming times are learned"). So each latched priming time gets its
+//!   own cycle's reward, minus the cycle's energy per litre (kJ/L) as the control program
+//!   measured it ([`crate::control::PumpCycle`]), through
+//!   [`learner::ActorCritic::cycle_outcome`] ([`learner::cycle`]). A cycle that moved
+//!   nothing counts as if it had moved 50 mL.
 //!
 //! # What the learner is told, and when it learns
 //! At each decision boundary the control program hands over the [`PeriodOutcome`] of the
@@ -68,9 +66,8 @@
 //!   `α₀ τ/(τ+e)` with τ = 100 episodes ("vanishing for a high number of episodes", 5.4);
 //!   σ = 0.2 of the range, ×0.99 per episode, floor 0.01 (the paper gives no σ). The cycle
 //!   credit's step `α_cycle` = 0.005 of the range does not decay, so the priming times keep
-//!   following a drifting plant; its baseline's NLMS rate is 0.8 (measured against 0.2 in
-//!   the README's variants: 1.0176 against 1.0194 × the limit, re-settled after 42 against
-//!   70 episodes).
+//!   following a drifting plant; its baseline's NLMS rate is 0.8 (other rates are compared
+//!   in the README's variants).
 //! - Decision period: the control program's (train default 0.5 s), a configuration value;
 //!   γ = 0.9 and λ = 0.9 per decision as in the paper.
 //!
@@ -98,12 +95,28 @@ pub type DosingNet = learner::ActorCritic<2, 3, 3, 1, 3, 108, 54>;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum StateChoice {
-    /// Table 1: buffer 1 and 2 full switches, mini hopper 1 and 2 levels.
+    /// Table 1: the full switches of buffer 2 and dosing buffer 3, mini hopper 1 and 2
+    /// levels.
     #[default]
     Paper,
     /// Table 1 plus the dosing buffer 3 level.
     PaperWithDosing,
 }
+
+impl StateChoice {
+    /// The choice's code in a retain file's identity ([`Learned::retain_identity`]); fixed
+    /// per choice, whatever the variant is called.
+    pub const fn code(self) -> u8 {
+        match self {
+            StateChoice::Paper => 1,
+            StateChoice::PaperWithDosing => 2,
+        }
+    }
+}
+
+/// Version of the byte layout of [`Learned::retain_identity`]; a new layout gets a new
+/// number, so no retain file is read under another layout's meaning.
+pub const RETAIN_IDENTITY_VERSION: u8 = 1;
 
 /// Which reward the learner maximises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -196,7 +209,7 @@ pub struct LearnedHyper {
     pub lambda: f32,
     /// Critic α₀ (paper 0.1).
     pub critic_alpha: f32,
-    /// Actor α₀ (paper 0.1; default 0.2, measured in the README).
+    /// Actor α₀ (paper 0.1; 0.2 is compared in the README's variants).
     pub actor_alpha: f32,
     /// τ of `α = α₀ τ/(τ+e)` over episodes.
     pub alpha_decay_episodes: f32,
@@ -334,13 +347,21 @@ impl Default for LearnedConfig {
 pub enum LearnedError {
     /// The learner refused the configuration.
     #[error("learner configuration: {0}")]
-    Config(String),
+    Config(learner::ConfigError),
     /// The reward weights or scale are not finite.
     #[error("learner configuration: reward weights and reward_scale must be finite")]
     Reward,
-    /// A snapshot does not fit this learner.
+    /// A snapshot has another length than this learner's.
+    #[error("learner snapshot: {got} bytes, this learner's snapshot has {expected}")]
+    SnapshotLength {
+        /// Bytes given.
+        got: usize,
+        /// Bytes of this learner's snapshot ([`Learned::snapshot_len`]).
+        expected: usize,
+    },
+    /// The learner refused the snapshot.
     #[error("learner snapshot: {0}")]
-    Snapshot(String),
+    Snapshot(learner::RestoreError),
 }
 
 /// The learner network of either state choice.
@@ -403,7 +424,8 @@ pub struct Learned {
     action_count: u64,
 }
 
-fn range(max: f64, min: f64) -> Range {
+/// `Range::new(min, max)` from configuration values.
+fn range(min: f64, max: f64) -> Range {
     Range::new(min as f32, max as f32)
 }
 
@@ -427,13 +449,12 @@ impl Learned {
         }
         let g = &config.ranges;
         let actions = [
-            range(g.vacuum_pump_1_priming_max_s, 0.0),
-            range(g.vacuum_pump_2_priming_max_s, 0.0),
-            range(g.belt_conveyor_max_rpm, 0.0),
+            range(0.0, g.vacuum_pump_1_priming_max_s),
+            range(0.0, g.vacuum_pump_2_priming_max_s),
+            range(0.0, g.belt_conveyor_max_rpm),
         ];
-        let hopper = range(g.mini_hopper_full_scale_l, 0.0);
+        let hopper = range(0.0, g.mini_hopper_full_scale_l);
         let hyper = config.hyper.to_learner();
-        let bad = |e: learner::ConfigError| LearnedError::Config(e.to_string());
         let net = match config.state {
             StateChoice::Paper => Net::Paper(Box::new(
                 PaperNet::new(
@@ -444,18 +465,18 @@ impl Learned {
                     },
                     seed,
                 )
-                .map_err(bad)?,
+                .map_err(LearnedError::Config)?,
             )),
             StateChoice::PaperWithDosing => Net::Dosing(Box::new(
                 DosingNet::new(
                     &learner::Config {
-                        state_ranges: [hopper, hopper, range(g.buffer_full_scale_l, 0.0)],
+                        state_ranges: [hopper, hopper, range(0.0, g.buffer_full_scale_l)],
                         action_ranges: actions,
                         hyper,
                     },
                     seed,
                 )
-                .map_err(bad)?,
+                .map_err(LearnedError::Config)?,
             )),
         };
         Ok(Learned {
@@ -529,35 +550,56 @@ impl Learned {
         }
     }
 
-    /// The kind tag of this learner's retain files: CRC-32 of its state choice and snapshot
-    /// length, so a file of a learner with another shape is refused before its payload is
-    /// looked at.
+    /// The kind tag of this learner's retain files: CRC-32 of [`Learned::retain_identity`],
+    /// so a file of a learner with another shape is refused before its payload is looked at.
     pub fn retain_kind(&self) -> u32 {
-        let text = format!("{:?}/{}", self.config.state, self.snapshot_len());
-        crate::retain::crc32(text.as_bytes())
+        crate::retain::crc32(&self.retain_identity())
+    }
+
+    /// What a retain file's payload must fit, written out byte by byte so that it changes
+    /// only when the payload's meaning does (never with a renamed type or variant):
+    ///
+    /// | bytes | value |
+    /// |---|---|
+    /// | 0..2 | `"LR"` |
+    /// | 2 | [`RETAIN_IDENTITY_VERSION`] |
+    /// | 3 | state choice ([`StateChoice::code`]) |
+    /// | 4..6 | learner snapshot format version ([`learner::snapshot::VERSION`], LE) |
+    /// | 6..10 | snapshot length in bytes ([`Learned::snapshot_len`], u32 LE) |
+    pub fn retain_identity(&self) -> [u8; 10] {
+        let mut id = [0u8; 10];
+        id[..2].copy_from_slice(b"LR");
+        id[2] = RETAIN_IDENTITY_VERSION;
+        id[3] = self.config.state.code();
+        id[4..6].copy_from_slice(&learner::snapshot::VERSION.to_le_bytes());
+        // A snapshot is a few tens of kB: far below u32::MAX.
+        id[6..].copy_from_slice(&(self.snapshot_len() as u32).to_le_bytes());
+        id
     }
 
     /// Restore a snapshot written by [`Learned::export`] of a learner with the same state
     /// choice and ranges. Everything is validated first; on error nothing changes.
     ///
     /// # Errors
-    /// [`LearnedError::Snapshot`] says which check failed.
+    /// [`LearnedError::SnapshotLength`] or [`LearnedError::Snapshot`] says which check
+    /// failed.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), LearnedError> {
-        if bytes.len() != self.snapshot_len() {
-            return Err(LearnedError::Snapshot(format!(
-                "{} bytes, this learner's snapshot has {}",
-                bytes.len(),
-                self.snapshot_len()
-            )));
+        let expected = self.snapshot_len();
+        if bytes.len() != expected {
+            return Err(LearnedError::SnapshotLength {
+                got: bytes.len(),
+                expected,
+            });
         }
-        let result = match &mut self.net {
+        match &mut self.net {
             Net::Paper(n) => n.restore(bytes),
             Net::Dosing(n) => n.restore(bytes),
-        };
+        }
+        .map_err(LearnedError::Snapshot)?;
         // The pending decision's reward mark is not in the snapshot: learn nothing across
         // the restart (the next decision starts a new chain).
         self.mark = Mark::default();
-        result.map_err(|e| LearnedError::Snapshot(e.to_string()))
+        Ok(())
     }
 
     /// Litres per stock element from the level signals (None if any is not good).

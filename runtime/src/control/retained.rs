@@ -1,5 +1,5 @@
 //! The `learner` controller with its weights retained on disk while it learns in the scan
-//! (the IEC 61131 "retain" idea, issue 5).
+//! (the IEC 61131 "retain" idea).
 //!
 //! # How the scan stays clean
 //! File I/O has no place in a scan. At every `every`-th episode end (plant time, inside the
@@ -7,7 +7,8 @@
 //! scan only ever `try_lock`s, and a writer thread is woken; the writer copies the buffer out
 //! and writes the file with [`crate::retain::save`] (temp file, fsync, rename, fsync of the
 //! directory). If the writer still holds the buffer, the scan skips that save (counted) and
-//! tries again at the next episode end. So in the scan: no allocation, no I/O, no blocking
+//! tries again at the next episode end; a snapshot the writer has not taken yet when the
+//! next one arrives is replaced by it (counted the same way). So in the scan: no allocation, no I/O, no blocking
 //! (a snapshot of the paper's learner is 18.6 kB, copied in a few µs).
 //!
 //! [`RetainedLearner::finish`] stops the writer and writes the final state synchronously,
@@ -53,7 +54,8 @@ pub struct RetainCounts {
     pub episodes: u64,
     /// Files written by the writer thread during the run.
     pub background_saves: u64,
-    /// Episode-end saves skipped because the writer still held the buffer.
+    /// Episode-end snapshots not written: the writer still held the buffer, or a newer
+    /// snapshot replaced one it had not taken yet.
     pub skipped: u64,
 }
 
@@ -192,7 +194,10 @@ impl RetainedLearner {
             self.skipped += 1;
             return;
         };
+        let replaced = s.fresh;
         if self.learned.export_into(&mut s.buf) {
+            // A snapshot the writer had not taken yet is superseded by this one.
+            self.skipped += u64::from(replaced);
             s.episodes = self.episodes;
             s.fresh = true;
             self.since_save = 0;
