@@ -266,6 +266,8 @@ impl fmt::Display for ConfigError {
     }
 }
 
+impl core::error::Error for ConfigError {}
+
 /// Smallest exploration σ (fraction of range): keeps the Gaussian score `(a − μ)/σ²` ≤ 10⁶.
 pub const MIN_SIGMA: f32 = 1e-3;
 /// Allowed RBF widths (fraction of the center spacing): keeps every `β` finite and positive.

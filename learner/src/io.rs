@@ -80,6 +80,8 @@ impl fmt::Display for Rejected {
     }
 }
 
+impl core::error::Error for Rejected {}
+
 /// Event counters since construction (restored with a snapshot).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Counters {

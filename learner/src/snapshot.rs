@@ -121,6 +121,8 @@ impl fmt::Display for ExportError {
     }
 }
 
+impl core::error::Error for ExportError {}
+
 /// Why a snapshot was refused. The learner is unchanged in every case.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RestoreError {
@@ -183,6 +185,8 @@ impl fmt::Display for RestoreError {
         }
     }
 }
+
+impl core::error::Error for RestoreError {}
 
 /// Writes the frame of `header` for a learner of `shape` into `buf`, the arrays through
 /// `arrays` (which must write exactly `shape.arrays` `f32`s), then the checksum. Returns the
