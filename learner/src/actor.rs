@@ -36,10 +36,10 @@
 //! - With [`crate::HyperParameters::mean_in_range`] (and always for a [`crate::Credit::Cycle`]
 //!   action) the mean is held inside the range: `μ` is `θᵀφ_s` clamped to `[0, 1]`, and a
 //!   policy-gradient step that would move `θᵀφ_s` further outside the range at the updated
-//!   state is dropped (a projected gradient). Without it a mean that has left the range explores only its
-//!   clamped bound (every sample is the bound), the score `(a − μ)` is the same for every
-//!   sample and the actor can no longer find an optimum that moves back inside, as after a
-//!   plant drift.
+//!   state is dropped (a projected gradient). Without it a mean that has left the range
+//!   explores only its clamped bound (every sample is the bound), the score `(a − μ)` is the
+//!   same for every sample and the actor can no longer find an optimum that moves back
+//!   inside, as after a plant drift.
 //! - A continuous action that did not take effect in its period (the caller says so: e.g. a
 //!   pump's priming time, latched only when a cycle starts) contributes nothing to the actor's
 //!   step: its sample carried no information about the reward.

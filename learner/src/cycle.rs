@@ -13,7 +13,8 @@
 //!
 //! # What is learned
 //! For each continuous action `k` with [`crate::Credit::Cycle`]
-//! ([`crate::HyperParameters::credit`]) the learner keeps, in the same normalized RBF state features `φ_s` as the actor:
+//! ([`crate::HyperParameters::credit`]) the learner keeps, in the same normalized RBF state
+//! features `φ_s` as the actor:
 //! - the latch: `φ_s`, `μ_k` and σ of the decision whose value a cycle latched;
 //! - a baseline `b_k(s) = v_kᵀ φ_s` of the cycle reward, fitted by normalized LMS (the first
 //!   reward sets it everywhere, since `Σ φ_s = 1`);

@@ -3,8 +3,8 @@
 //! # The MDP (paper Table 1, eq. 35)
 //! - **State** ([`StateChoice::Paper`], the default): buffer 2 and dosing buffer 3 full
 //!   switches (binary, two RBFs each; see the deviations) and the mini hopper 1 and 2 levels
-//!   (continuous, three RBFs each) — Table 1's four sensors. [`StateChoice::PaperWithDosing`] adds the dosing buffer 3 level
-//!   (from its weight) as a third continuous input.
+//!   (continuous, three RBFs each) — Table 1's four sensors. [`StateChoice::PaperWithDosing`]
+//!   adds the dosing buffer 3 level (from its weight) as a third continuous input.
 //! - **Actions**: vacuum pump 1 and 2 priming times and the belt conveyor speed (continuous,
 //!   Gaussian policy, eq. 24) and the vibration conveyor on/off (Gibbs, eq. 23). The learner
 //!   works on each continuous action as a fraction of its setpoint range (priming time

@@ -8,8 +8,8 @@
 //! and writes the file with [`crate::retain::save`] (temp file, fsync, rename, fsync of the
 //! directory). If the writer still holds the buffer, the scan skips that save (counted) and
 //! tries again at the next episode end; a snapshot the writer has not taken yet when the
-//! next one arrives is replaced by it (counted the same way). So in the scan: no allocation, no I/O, no blocking
-//! (a snapshot of the paper's learner is 18.6 kB, copied in a few µs).
+//! next one arrives is replaced by it (counted the same way). So in the scan: no allocation,
+//! no I/O, no blocking (a snapshot of the paper's learner is 18.6 kB, copied in a few µs).
 //!
 //! [`RetainedLearner::finish`] stops the writer and writes the final state synchronously,
 //! between scans, at shutdown.
