@@ -4,6 +4,7 @@
 
 pub mod control;
 pub mod episode;
+pub mod fsio;
 pub mod image;
 pub mod io_map;
 pub mod modbus;

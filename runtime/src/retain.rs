@@ -26,7 +26,6 @@
 //! File I/O is not for the scan's hot path: the caller persists between scans (the training
 //! loop does so at episode boundaries and at shutdown).
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Magic bytes at offset 0.
@@ -159,35 +158,16 @@ pub fn decode(bytes: &[u8], file: &Path) -> Result<Retained, RetainError> {
     })
 }
 
-/// Write `r` to `path` atomically: temp file beside it, fsync, rename, fsync of the
-/// directory.
+/// Write `r` to `path` atomically with [`crate::fsio::write_atomic`]: temp file beside it,
+/// fsync, rename, fsync of the directory.
 ///
 /// # Errors
 /// [`RetainError::Write`] naming the file that failed.
 pub fn save(path: &Path, r: &Retained) -> Result<(), RetainError> {
-    let bytes = encode(r);
-    let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let write_err = |file: &Path| {
-        let file = file.to_owned();
-        move |source| RetainError::Write { file, source }
-    };
-    let mut f = std::fs::File::create(&tmp).map_err(write_err(&tmp))?;
-    f.write_all(&bytes)
-        .and_then(|()| f.sync_all())
-        .map_err(write_err(&tmp))?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(write_err(path))?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    // The rename is durable once the directory entry is: fsync the directory.
-    std::fs::File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(write_err(dir))?;
-    Ok(())
+    crate::fsio::write_atomic(path, &encode(r)).map_err(|e| RetainError::Write {
+        file: e.file,
+        source: e.source,
+    })
 }
 
 /// Read a retain file; `Ok(None)` when it does not exist.
