@@ -26,6 +26,8 @@ use runtime::stats::{Histogram, Percentiles};
 use runtime::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
 use serde::Serialize;
 
+use crate::cli_support::Machine;
+
 /// Arguments of `ecoscan jitter`.
 #[derive(Debug, Args)]
 pub struct JitterArgs {
@@ -48,50 +50,6 @@ pub struct JitterArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
-}
-
-/// The machine a measurement was made on.
-#[derive(Debug, Clone, Serialize)]
-pub struct Machine {
-    /// CPUs this process may run on.
-    pub nproc: usize,
-    /// `uname -r`.
-    pub kernel_release: String,
-    /// `uname -v` (shows PREEMPT, PREEMPT_DYNAMIC or PREEMPT_RT).
-    pub kernel_version: String,
-    /// Whether the kernel is PREEMPT_RT (`/sys/kernel/realtime` is 1, or `uname -v` says so).
-    pub preempt_rt: bool,
-}
-
-impl Machine {
-    /// Read the machine's description from /proc and /sys (empty strings where unreadable).
-    pub fn this() -> Machine {
-        let read = |p: &str| {
-            std::fs::read_to_string(p)
-                .map(|s| s.trim().to_owned())
-                .unwrap_or_default()
-        };
-        let kernel_version = read("/proc/sys/kernel/version");
-        let preempt_rt =
-            read("/sys/kernel/realtime") == "1" || kernel_version.contains("PREEMPT_RT");
-        Machine {
-            nproc: runtime::os::online_cpus(),
-            kernel_release: read("/proc/sys/kernel/osrelease"),
-            kernel_version,
-            preempt_rt,
-        }
-    }
-
-    /// One line for humans.
-    pub fn line(&self) -> String {
-        format!(
-            "{} CPUs, Linux {} ({}), PREEMPT_RT {}",
-            self.nproc,
-            self.kernel_release,
-            self.kernel_version,
-            if self.preempt_rt { "yes" } else { "no" }
-        )
-    }
 }
 
 /// What `ecoscan jitter --json` prints.

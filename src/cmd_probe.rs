@@ -33,6 +33,8 @@ use runtime::transport::{
     BitTable, Link, ModbusTcp, RegisterTable, TcpConfig, Transport, TransportError,
 };
 
+use crate::cli_support::stop_on_shutdown_signal;
+
 /// Arguments of `ecoscan probe`.
 #[derive(Debug, Args)]
 pub struct ProbeArgs {
@@ -230,7 +232,8 @@ pub fn run(args: ProbeArgs) -> anyhow::Result<()> {
     let mut transport = ModbusTcp::new(tcp).context("cannot start the Modbus TCP client")?;
     let stop = Arc::new(AtomicBool::new(false));
     if args.watch {
-        watch_signals(Arc::clone(&stop));
+        // Ends `--watch` after the current pass.
+        stop_on_shutdown_signal(Arc::clone(&stop));
     }
     let mut image = Image::new(&map, &[]).map_err(|e| anyhow!("{}: {e}", map.file()))?;
     loop {
@@ -432,9 +435,4 @@ fn probe_once(
         );
     }
     Ok(())
-}
-
-/// Set `stop` on SIGINT or SIGTERM (ends `--watch` after the current pass).
-fn watch_signals(stop: Arc<AtomicBool>) {
-    crate::cmd_sim::on_shutdown_signal(move || stop.store(true, Ordering::Relaxed));
 }

@@ -3,7 +3,7 @@
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context as _, bail};
 use clap::{Args, ValueEnum};
@@ -13,6 +13,8 @@ use runtime::control::{ControlConfig, Controller, PlantConstants, controller_by_
 use runtime::scan::{Clock, LOCKSTEP_SIGNALS, REQUIRED_SIGNALS, RunReport, ScanConfig, Scanner};
 use runtime::timing::{RtConfig, WakeStrategy};
 use runtime::transport::{ModbusTcp, TcpConfig};
+
+use crate::cli_support::{stop_on_shutdown_signal, write_json};
 
 /// The scan's clock on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -130,7 +132,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut transport = ModbusTcp::new(TcpConfig::from_device(map.device()))
         .context("cannot start the Modbus TCP client")?;
     let stop = Arc::new(AtomicBool::new(false));
-    watch_signals(Arc::clone(&stop));
+    stop_on_shutdown_signal(Arc::clone(&stop));
     eprintln!(
         "ecoscan run: {} against {} ({} clock, cycle {} ms)",
         args.controller,
@@ -154,7 +156,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     print_summary(&report);
     if let Some(path) = &args.report {
-        write_json_atomically(path, &report)?;
+        write_json(path, &report)?;
         eprintln!("report written to {}", path.display());
     }
     Ok(())
@@ -205,7 +207,7 @@ fn run_retained(
 }
 
 /// A short human summary of a run.
-pub fn print_summary(r: &RunReport) {
+fn print_summary(r: &RunReport) {
     println!(
         "{}: {} cycles ({:.1} s plant time), {} episodes, overruns {}, missed {}",
         r.controller, r.cycles, r.plant_time_s, r.episodes, r.overruns, r.missed_cycles
@@ -242,25 +244,4 @@ pub fn print_summary(r: &RunReport) {
             opt(p.j_per_l(), 0)
         );
     }
-}
-
-/// Write JSON to `path` atomically: a temp file beside it, fsync, rename.
-pub fn write_json_atomically<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
-    use std::io::Write as _;
-    let text = serde_json::to_string_pretty(value).context("cannot encode the report")?;
-    let tmp = path.with_extension("json.tmp");
-    let mut file =
-        std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-    file.write_all(text.as_bytes())
-        .and_then(|()| file.write_all(b"\n"))
-        .and_then(|()| file.sync_all())
-        .with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
-    Ok(())
-}
-
-/// Set `stop` on SIGINT or SIGTERM (the loop then writes the safe state and reports).
-fn watch_signals(stop: Arc<AtomicBool>) {
-    crate::cmd_sim::on_shutdown_signal(move || stop.store(true, Ordering::Relaxed));
 }

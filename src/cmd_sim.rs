@@ -8,6 +8,8 @@ use clap::Args;
 use plant_sim::device::ClockMode;
 use plant_sim::server::{SimConfig, run_sim_async};
 
+use crate::cli_support::ShutdownSignals;
+
 /// Arguments of `ecoscan sim`.
 #[derive(Debug, Args)]
 pub struct SimArgs {
@@ -110,56 +112,6 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
     })
 }
 
-/// SIGINT and SIGTERM handlers, installed when registered (so no signal that arrives after
-/// [`ShutdownSignals::register`] can take the default action and kill the process).
-pub struct ShutdownSignals {
-    interrupt: tokio::signal::unix::Signal,
-    terminate: tokio::signal::unix::Signal,
-}
-
-impl ShutdownSignals {
-    /// Install the handlers; call inside a tokio runtime.
-    pub fn register() -> std::io::Result<Self> {
-        use tokio::signal::unix::{SignalKind, signal};
-        Ok(ShutdownSignals {
-            interrupt: signal(SignalKind::interrupt())?,
-            terminate: signal(SignalKind::terminate())?,
-        })
-    }
-
-    /// Completes at the first SIGINT or SIGTERM.
-    pub async fn recv(mut self) {
-        tokio::select! {
-            _ = self.interrupt.recv() => {}
-            _ = self.terminate.recv() => {}
-        }
-    }
-}
-
-/// Run `action` on a watcher thread at the first SIGINT or SIGTERM (the CLI's long-running
-/// commands use it to stop their loops cleanly).
-pub fn on_shutdown_signal(action: impl FnOnce() + Send + 'static) {
-    std::thread::spawn(move || {
-        let Ok(rt) = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-        else {
-            return;
-        };
-        rt.block_on(shutdown_signal());
-        action();
-    });
-}
-
-/// Completes on SIGINT or SIGTERM (handlers installed at the first poll).
-pub async fn shutdown_signal() {
-    match ShutdownSignals::register() {
-        Ok(signals) => signals.recv().await,
-        // Without signal handlers the process still dies on the default action.
-        Err(_) => std::future::pending::<()>().await,
-    }
-}
-
 /// Completes when standard input reaches end of file (or fails). The blocking read runs
 /// on its own thread; the process exits after shutdown, so the thread needs no joining.
 fn stdin_eof() -> tokio::sync::oneshot::Receiver<()> {
@@ -175,7 +127,7 @@ fn stdin_eof() -> tokio::sync::oneshot::Receiver<()> {
 }
 
 /// Log to stderr (stdout carries the machine-readable lines).
-pub fn init_logging() {
+fn init_logging() {
     let _ = tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_max_level(tracing::Level::INFO)

@@ -7,8 +7,9 @@ use anyhow::Context as _;
 use clap::Args;
 use ecoscan::train::{
     ENERGY_BASIS, Summary, TrainConfig, TrainOptions, TrainScenario, load_map, train_scenario,
-    write_atomically,
 };
+
+use crate::cli_support::write_json;
 
 /// Arguments of `ecoscan train`.
 #[derive(Debug, Args)]
@@ -123,11 +124,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         main,
         drift,
     };
-    let json = serde_json::to_string_pretty(&summary).context("cannot encode the summary")?;
-    write_atomically(
-        &args.out.join("summary.json"),
-        format!("{json}\n").as_bytes(),
-    )?;
+    write_json(&args.out.join("summary.json"), &summary)?;
     print_summary(&summary);
     eprintln!();
     eprintln!(

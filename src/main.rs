@@ -2,8 +2,18 @@
 //!
 //! Arguments are parsed raw by clap, then validated once into the library types
 //! (`plant_sim::server::SimConfig`, `runtime::io_map::IoMap`, ...); everything after that
-//! works on validated values. `anyhow` lives here and nowhere else.
+//! works on validated values. Errors are `anyhow` from here up to [`main`], which prints the
+//! chain and exits non-zero.
+//!
+//! One module per command, each a leaf (no command module imports another):
+//! `cmd_sim` (the simulator as a Modbus TCP device), `cmd_run` (the scan loop against a
+//! device), `cmd_train` (co-simulated learning, [`ecoscan::train`]), `cmd_map` (check or
+//! print an io_map), `demo` (the main job), `cmd_probe` (read every signal once),
+//! `cmd_jitter` (wake-up lateness). What several of them share (shutdown signals, the
+//! machine description, JSON reports) is in `cli_support`; evaluation and pictures are in
+//! the library ([`ecoscan::eval`], [`ecoscan::plot`]).
 
+mod cli_support;
 mod cmd_jitter;
 mod cmd_map;
 mod cmd_probe;

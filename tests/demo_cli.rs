@@ -107,7 +107,9 @@ fn demo_short_run_prints_the_table_writes_report_and_picture_and_stops_its_simul
     // The picture: an SVG with one line per controller.
     let svg = std::fs::read_to_string(out.join("learning_curves.svg")).expect("svg");
     assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-    assert!(svg.matches("<path d=\"M").count() > controllers.len()); // axes + curves
+    // plotters draws each curve and axis as a polyline: the axes and two curves (episodes,
+    // trailing mean) per controller at least.
+    assert!(svg.matches("<polyline").count() > 2 * controllers.len());
     assert!(stdout.contains(&format!(
         "picture: {}",
         out.join("learning_curves.svg").display()

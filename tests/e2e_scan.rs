@@ -1,7 +1,7 @@
 //! End to end on loopback: `ecoscan sim` as a real process (lockstep clock, kernel-chosen
 //! port), the runtime's real Modbus TCP client, both controllers over whole episodes.
 //!
-//! What must hold (issue 4): zero spill, the demand met (no shortfall), the numbers identical
+//! What must hold: zero spill, the demand met (no shortfall), the numbers identical
 //! across two runs of the same seed, and identical to the in-process co-simulation path.
 
 mod common;

@@ -1,5 +1,6 @@
 //! `ecoscan train` as a process: same seeds ⇒ identical summary.json and episodes.csv; the
-//! summary carries every field issue 5 names; the pictures are real PNG and SVG files.
+//! summary carries every field README's Results report; the pictures are real PNG and SVG
+//! files.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -54,7 +55,7 @@ fn same_seeds_give_identical_summary_and_csv() {
 }
 
 #[test]
-fn summary_has_the_issue_fields_and_pictures_are_written() {
+fn summary_has_every_reported_field_and_pictures_are_written() {
     let out = temp_dir("fields");
     train(&out, &["--scenario", "drift", "--drift-episodes", "10"]);
     let text = std::fs::read_to_string(out.join("summary.json")).expect("summary");

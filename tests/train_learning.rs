@@ -115,7 +115,7 @@ fn baselines_sit_at_the_limit_on_the_nominal_plant() {
     assert!((60..=80).contains(&cycles), "pump 1 cycles {cycles}");
 }
 
-/// The full nominal run of issue 5 (450 episodes × 10 seeds), checked against its targets:
+/// The full nominal run (450 episodes × 10 seeds), checked against the targets README states:
 /// mean over seeds ≤ 1.05 × the energy limit, within 3 % of `rule`, zero spill and shortfall,
 /// settled by episode 250. About 5 s in release:
 /// `cargo test --release --test train_learning -- --ignored`
@@ -140,7 +140,7 @@ fn full_run_meets_the_nominal_targets() {
     );
 }
 
-/// The drift run of issue 5 (450 nominal episodes, then pump 1 conveys 30 % faster, pump 2
+/// The full drift run (450 nominal episodes, then pump 1 conveys 30 % faster, pump 2
 /// 30 % slower and the demand rises 20 %, for 150 more; 10 seeds): the learner re-settles to
 /// ≤ 1.05 × the drifted plant's limit within 100 episodes of the change and ends below both
 /// fixed programs, with zero spill and shortfall. About 5 s in release:

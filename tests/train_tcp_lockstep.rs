@@ -9,7 +9,8 @@ mod common;
 use std::time::Duration;
 
 use common::SimProcess;
-use ecoscan::train::sim::{Stock, run_episodes, run_on};
+use ecoscan::eval::Stock;
+use ecoscan::train::sim::{run_episodes, run_on};
 use ecoscan::train::{TrainConfig, load_map, scan_config};
 use plant_sim::scenario::Scenario;
 use runtime::control::learned::{Learned, LearnedConfig};

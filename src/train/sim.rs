@@ -15,43 +15,7 @@ use runtime::scan::{ScanConfig, ScanError, Scanner};
 use runtime::transport::Transport;
 
 use crate::cosim::InProcess;
-
-/// Litres held per storage stage, at one instant (simulator ground truth).
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct Stock {
-    /// Mini hopper 1 (L).
-    pub mini_hopper_1_l: f64,
-    /// Vacuum pump 1's container plus buffer 2 (L).
-    pub buffer_2_l: f64,
-    /// Mini hopper 2 (L).
-    pub mini_hopper_2_l: f64,
-    /// Vacuum pump 2's container plus dosing buffer 3 (L).
-    pub buffer_3_l: f64,
-}
-
-impl Stock {
-    fn of(device: &Device) -> Stock {
-        let i = device.plant().inventory();
-        Stock {
-            mini_hopper_1_l: i.mini_hopper_1_l,
-            buffer_2_l: i.buffer_2_l + i.vacuum_pump_1_l,
-            mini_hopper_2_l: i.mini_hopper_2_l,
-            buffer_3_l: i.buffer_3_l + i.vacuum_pump_2_l,
-        }
-    }
-
-    /// The energy embodied in this stock (kJ) when each stage's litres are valued at the
-    /// best specific energy of the stages that moved them there (`stage_j_per_l`: belt
-    /// conveyor, vacuum pump 1, vibration conveyor, vacuum pump 2, in J/L).
-    pub fn embodied_kj(&self, stage_j_per_l: [f64; 4]) -> f64 {
-        let [belt, p1, vib, p2] = stage_j_per_l;
-        (self.mini_hopper_1_l * belt
-            + self.buffer_2_l * (belt + p1)
-            + self.mini_hopper_2_l * (belt + p1 + vib)
-            + self.buffer_3_l * (belt + p1 + vib + p2))
-            / 1000.0
-    }
-}
+use crate::eval::Stock;
 
 /// One episode with the stock at its end.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,7 +55,7 @@ pub fn run_episodes<C: Controller>(
     run_on(
         map,
         &mut transport,
-        |t: &InProcess| Stock::of(t.device()),
+        |t: &InProcess| Stock::of_inventory(&t.device().plant().inventory()),
         controller,
         config,
         episodes,

@@ -1,5 +1,6 @@
-//! The issue-5 timing target: `ecoscan train`'s 450 episodes × 10 seeds × 3 controllers
-//! (no pictures, no retain files) on this machine, and one learner seed alone.
+//! The training time README's Benchmarks state (target < 10 s): `ecoscan train`'s 450
+//! episodes × 10 seeds × 3 controllers (no pictures, no retain files) on this machine, and
+//! one learner seed alone.
 //!
 //! `cargo bench --bench train`
 

@@ -1,0 +1,417 @@
+//! The main job (`ecoscan` without arguments, or `ecoscan demo`): the plant simulator as a
+//! separate process, the real scan loop against it over Modbus TCP, every controller, then
+//! a short realtime phase.
+//!
+//! Phases:
+//! 1. **lockstep over TCP**, one fresh simulator process per controller (same seed, same
+//!    initial plant): `paper-baseline`, `rule`, and `learner`, which learns on-line inside
+//!    the scan. The scan runs on [`Clock::Virtual`]: each scan writes the device's step register and then
+//!    reads, as fast as the two processes can exchange, reproducible from the seed. This is
+//!    [`Scanner::run`]'s virtual-clock loop, driven here one scan at a time so the progress
+//!    bar can show each finished episode.
+//! 2. **realtime**: a simulator stepping on its own clock at `--speed` (default 10 plant
+//!    seconds per wall second), the scan on [`Clock::Realtime`] with the runtime's measured
+//!    real-time settings ([`RtConfig::measured_best`]: SCHED_FIFO 80 on the last CPU), the
+//!    simulator pinned to CPU 0 at SCHED_FIFO 70 (it stands in for a device on its own
+//!    hardware); its lateness figures are those of a live loop. Its controller is a fresh
+//!    learner, learning from scratch: the phase is there for the loop's timing with the
+//!    learner's computation inside the scan, not for its energy figures.
+//!
+//! The lockstep phase scans at the training cycle of `ecoscan train` (100 ms of plant time,
+//! ten 10 ms simulator steps per scan), so its learner is the one the README's Results
+//! measure. The comparison table is over the last `--window` episodes of each controller (the
+//! learner's after learning, the baselines' after their start-up), on the basis of `train`'s
+//! summary: the device's total energy per episode, the same corrected for the change of the
+//! stock the level sensors show (valued at the stages' best J/L), energy per litre and its
+//! ratio to the plant's energy limit, volume, spill, shortfall, and the reduction per litre
+//! against `paper-baseline` ([`ecoscan::eval::WindowMeans`]).
+//!
+//! - [`sim_child`]: the simulator processes and the signal watcher that stops them.
+//! - [`table`]: the comparison table and the scan statistics.
+//! - [`picture`]: the picture `learning_curves.svg`.
+
+mod picture;
+mod sim_child;
+mod table;
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, anyhow, bail};
+use clap::Args;
+use ecoscan::eval::{OperatingPoint, SensedStock, StageValues, Stock, WindowMeans, j_per_l};
+use indicatif::{ProgressBar, ProgressStyle};
+use plant_sim::plant::EnergyLimit;
+use plant_sim::scenario::Scenario;
+use runtime::control::{ControlConfig, PlantConstants, controller_by_name};
+use runtime::io_map::IoMap;
+use runtime::scan::{Clock, LOCKSTEP_SIGNALS, REQUIRED_SIGNALS, RunReport, ScanConfig, Scanner};
+use runtime::timing::{self, RtConfig, RtReport};
+use runtime::transport::{ModbusTcp, TcpConfig};
+use serde::Serialize;
+
+use crate::cli_support::{Machine, write_json};
+use sim_child::{Registry, SimChild, watch_signals};
+
+/// The learner's name in the runtime's registry.
+const LEARNER: &str = "learner";
+/// The baselines, always run.
+const BASELINES: [&str; 2] = ["paper-baseline", "rule"];
+/// Episode length (s of plant time), the paper's 15 s (section 5.4).
+const EPISODE_S: f64 = 15.0;
+/// Scan period (s of plant time).
+const CYCLE_S: f64 = 0.010;
+/// Scan cycle of the lockstep comparison (plant time): the training cycle of `ecoscan train`
+/// (`TrainScan::default`), so the demo's learner is the one the Results section measures.
+const LOCKSTEP_CYCLE_S: f64 = 0.1;
+
+/// Arguments of `ecoscan demo` (all defaulted: `ecoscan` alone runs the defaults).
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Episodes (15 s of plant time each) the learner learns on-line (450: the horizon of
+    /// the paper's learning curves, Fig. 4-6).
+    #[arg(long, default_value_t = 450)]
+    episodes: u32,
+    /// Episodes each baseline runs (their cycles are longer than an episode: the buffers
+    /// fill and drain over minutes, so short runs would average part of a cycle).
+    #[arg(long, default_value_t = 100)]
+    baseline_episodes: u32,
+    /// Episodes at the end of each run that the comparison table averages (the first ones
+    /// hold the start-up from the initial buffer levels).
+    #[arg(long, default_value_t = 50)]
+    window: u32,
+    /// Wall seconds of the realtime phase (0 = skip it).
+    #[arg(long, default_value_t = 10.0)]
+    realtime_s: f64,
+    /// Plant seconds per wall second in the realtime phase.
+    #[arg(long, default_value_t = 10.0)]
+    speed: f64,
+    /// Seed of the plant's measurement noise (the same for every controller).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The I/O map (the simulator's address is filled in per phase).
+    #[arg(long, default_value = "io_map.toml")]
+    map: PathBuf,
+    /// Directory for the report, the pictures and the simulators' logs.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+}
+
+impl DemoArgs {
+    /// The defaults, as `ecoscan demo` with no options parses them.
+    pub fn defaults() -> DemoArgs {
+        #[derive(clap::Parser)]
+        struct Wrapper {
+            #[command(flatten)]
+            args: DemoArgs,
+        }
+        <Wrapper as clap::Parser>::parse_from(["ecoscan-demo"]).args
+    }
+}
+
+/// One controller's lockstep run.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerRun {
+    /// The run's report (scan statistics, totals, every episode).
+    pub report: RunReport,
+    /// Means over the comparison window.
+    pub window: WindowMeans,
+    /// Wall time of the run (s).
+    pub wall_s: f64,
+}
+
+/// The nominal plant's energy limit at the nominal demand (instrument air counted, as the
+/// simulator's default scenario counts it). Evaluation only: no controller is told it.
+fn nominal_limit() -> EnergyLimit {
+    let s = Scenario::nominal();
+    OperatingPoint::initial(&s).limit(s.count_air)
+}
+
+/// The JSON written to `<out>/report.json`.
+#[derive(Debug, Serialize)]
+struct DemoReport<'a> {
+    seed: u64,
+    controllers: &'a [ControllerRun],
+    realtime: Option<&'a RunReport>,
+    machine: Machine,
+}
+
+fn bar_style(template: &str) -> ProgressStyle {
+    ProgressStyle::with_template(template)
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ")
+}
+
+/// Run the demo.
+pub fn run(args: DemoArgs) -> anyhow::Result<()> {
+    let started = Instant::now();
+    if args.episodes == 0 || args.baseline_episodes == 0 {
+        bail!("--episodes and --baseline-episodes must be at least 1");
+    }
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        bail!("--speed {}: must be a positive number", args.speed);
+    }
+    if !(args.realtime_s.is_finite() && args.realtime_s >= 0.0) {
+        bail!("--realtime-s {}: must be 0 or more", args.realtime_s);
+    }
+    let mut required = REQUIRED_SIGNALS.to_vec();
+    let map_realtime = IoMap::load(&args.map, &required).map_err(|errors| anyhow!("{errors}"))?;
+    required.extend_from_slice(LOCKSTEP_SIGNALS);
+    let map_lockstep = IoMap::load(&args.map, &required).map_err(|errors| anyhow!("{errors}"))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let registry: Registry = Arc::new(Mutex::new(Vec::new()));
+    watch_signals(Arc::clone(&stop), Arc::clone(&registry));
+
+    let mut controllers: Vec<(&str, u32)> = BASELINES
+        .iter()
+        .map(|&n| (n, args.baseline_episodes))
+        .collect();
+    controllers.push((LEARNER, args.episodes));
+    eprintln!(
+        "ecoscan demo: plant simulator over Modbus TCP (loopback), scan {} ms, episodes of {} s; \
+         controllers: {}",
+        CYCLE_S * 1000.0,
+        EPISODE_S,
+        controllers
+            .iter()
+            .map(|(n, e)| format!("{n} ({e} episodes)"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+
+    let mut runs = Vec::new();
+    for &(name, episodes) in &controllers {
+        let run = lockstep_phase(&args, &map_lockstep, name, episodes, &stop, &registry)?;
+        runs.push(run);
+    }
+    let realtime = if args.realtime_s > 0.0 {
+        Some(realtime_phase(
+            &args,
+            &map_realtime,
+            LEARNER,
+            &stop,
+            &registry,
+        )?)
+    } else {
+        None
+    };
+
+    let svg = args.out.join("learning_curves.svg");
+    ecoscan::plot::write_svg(&svg, &picture::LearningCurves::of(&runs))?;
+    let report_path = args.out.join("report.json");
+    write_json(
+        &report_path,
+        &DemoReport {
+            seed: args.seed,
+            controllers: &runs,
+            realtime: realtime.as_ref(),
+            machine: Machine::this(),
+        },
+    )?;
+
+    table::print_results(&runs, realtime.as_ref(), args.window);
+    println!();
+    println!("picture: {}", svg.display());
+    println!("report:  {}", report_path.display());
+    println!("simulator logs: {}", args.out.join("sim-*.log").display());
+    println!("wall time {:.1} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// One controller over TCP on a fresh lockstep simulator.
+fn lockstep_phase(
+    args: &DemoArgs,
+    map: &IoMap,
+    name: &str,
+    episodes: u32,
+    stop: &AtomicBool,
+    registry: &Registry,
+) -> anyhow::Result<ControllerRun> {
+    let started = Instant::now();
+    let sim = SimChild::spawn(
+        &[
+            "--clock".into(),
+            "lockstep".into(),
+            "--seed".into(),
+            args.seed.to_string(),
+        ],
+        &args.out.join(format!("sim-{name}.log")),
+        registry,
+        None,
+    )?;
+    eprintln!(
+        "{name}: simulator pid {} at {} (lockstep)",
+        sim.pid(),
+        sim.addr()
+    );
+    let mut map = map.clone();
+    map.set_device_addr(sim.addr());
+    let mut tcp = TcpConfig::from_device(map.device());
+    // Lockstep: the device answers the step write when its steps are done; a generous bound
+    // keeps a busy machine's scheduling hiccup from being a comm loss.
+    tcp.timeout = tcp.timeout.max(Duration::from_secs(1));
+    let mut transport = ModbusTcp::new(tcp).context("cannot start the Modbus TCP client")?;
+    let plant = PlantConstants::default();
+    let controller = controller_by_name(name, &plant)?;
+    let config = ScanConfig {
+        plant_cycle_s: LOCKSTEP_CYCLE_S,
+        clock: Clock::Virtual,
+        episode_s: EPISODE_S,
+        control: ControlConfig {
+            plant,
+            ..ControlConfig::default()
+        },
+        ..ScanConfig::default()
+    };
+    let mut scanner = Scanner::new(&map, controller, config)?;
+    // An episode is closed by the first scan at or after its end.
+    let total_scans = (f64::from(episodes) * EPISODE_S / LOCKSTEP_CYCLE_S).round() as u64 + 1;
+    let stock = SensedStock::resolve(&map, plant)?;
+    let values = StageValues::of(&nominal_limit());
+    // Embodied energy of the visible stock at each episode end (index 0: after the first scan).
+    let mut embodied_kj: Vec<f64> = Vec::with_capacity(episodes as usize + 1);
+    let bar = ProgressBar::new(u64::from(episodes));
+    bar.set_style(bar_style(
+        "{prefix:>15} [{bar:30}] episode {pos}/{len} {msg} ({elapsed})",
+    ));
+    bar.set_prefix(name.to_owned());
+    let mut lost_in_a_row = 0u32;
+    while scanner.scans() < total_scans {
+        if stop.load(Ordering::Relaxed) {
+            let _ = scanner.write_safe_state(&mut transport, timing::now_ns());
+            bar.abandon();
+            bail!("interrupted during {name}");
+        }
+        let outcome = scanner.scan(&mut transport, timing::now_ns());
+        if embodied_kj.is_empty() || outcome.episode.is_some() {
+            embodied_kj.push(stock.stock(scanner.image()).embodied_kj(&values));
+        }
+        if outcome.comm_lost {
+            lost_in_a_row += 1;
+            if lost_in_a_row >= 1000 {
+                bar.abandon();
+                bail!(
+                    "the simulator at {} stopped answering ({})",
+                    sim.addr(),
+                    scanner
+                        .last_error()
+                        .map_or_else(|| "no error recorded".into(), |e| e.to_string())
+                );
+            }
+        } else {
+            lost_in_a_row = 0;
+        }
+        if let Some(ep) = outcome.episode {
+            bar.inc(1);
+            bar.set_message(format!(
+                "{:7.1} J/L  volume {:5.3} L  spill {:.3} L",
+                j_per_l(ep.energy_total_kj, ep.volume_l),
+                ep.volume_l,
+                ep.spill_l
+            ));
+        }
+    }
+    let _ = scanner.write_safe_state(&mut transport, timing::now_ns());
+    let report = scanner.report(&transport, RtReport::default());
+    bar.finish();
+    drop(sim);
+    let window = WindowMeans::of(
+        &report.episode_records,
+        &embodied_kj,
+        args.window as usize,
+        nominal_limit().total_j_per_l(),
+        Stock::pump_containers_full(&plant).embodied_kj(&values),
+    );
+    Ok(ControllerRun {
+        report,
+        window,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// A realtime simulator and a realtime scan with the measured real-time settings.
+fn realtime_phase(
+    args: &DemoArgs,
+    map: &IoMap,
+    name: &str,
+    stop: &Arc<AtomicBool>,
+    registry: &Registry,
+) -> anyhow::Result<RunReport> {
+    let sim = SimChild::spawn(
+        &[
+            "--clock".into(),
+            "realtime".into(),
+            "--speed".into(),
+            args.speed.to_string(),
+            "--seed".into(),
+            args.seed.to_string(),
+        ],
+        &args.out.join("sim-realtime.log"),
+        registry,
+        // It stands in for a device on its own hardware: the machine's other work must not
+        // delay its answers past the map's timeout (the scan thread runs at FIFO 80).
+        Some(70),
+    )?;
+    eprintln!(
+        "realtime: simulator pid {} at {} (realtime x{}, CPU 0, SCHED_FIFO 70)",
+        sim.pid(),
+        sim.addr(),
+        args.speed
+    );
+    let mut map = map.clone();
+    map.set_device_addr(sim.addr());
+    let plant = PlantConstants::default();
+    let controller = controller_by_name(name, &plant)?;
+    let plant_s = args.realtime_s * args.speed;
+    let config = ScanConfig {
+        plant_cycle_s: CYCLE_S,
+        clock: Clock::Realtime { speed: args.speed },
+        duration_s: Some(plant_s),
+        episode_s: EPISODE_S,
+        control: ControlConfig {
+            plant,
+            ..ControlConfig::default()
+        },
+        realtime: RtConfig::measured_best(),
+        ..ScanConfig::default()
+    };
+    let mut scanner = Scanner::new(&map, controller, config)?;
+    let tcp = TcpConfig::from_device(map.device());
+    let total_ms = (args.realtime_s * 1000.0).round() as u64;
+    let bar = ProgressBar::new(total_ms);
+    bar.set_style(bar_style(
+        "{prefix:>15} [{bar:30}] {msg} ({elapsed}/{duration})",
+    ));
+    bar.set_prefix("realtime");
+    bar.set_message(format!(
+        "{name}, x{} speed, {:.2} ms wall cycle",
+        args.speed,
+        CYCLE_S * 1000.0 / args.speed
+    ));
+    let started = Instant::now();
+    let report = std::thread::scope(|s| -> anyhow::Result<RunReport> {
+        let scan = s.spawn(|| -> anyhow::Result<RunReport> {
+            let mut transport =
+                ModbusTcp::new(tcp).context("cannot start the Modbus TCP client")?;
+            Ok(scanner.run(&mut transport, stop))
+        });
+        while !scan.is_finished() {
+            bar.set_position((started.elapsed().as_millis() as u64).min(total_ms));
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        scan.join()
+            .map_err(|_| anyhow!("the scan thread panicked"))?
+    })?;
+    drop(sim);
+    if stop.load(Ordering::Relaxed) {
+        bar.abandon();
+        bail!("interrupted during the realtime phase");
+    }
+    bar.finish();
+    Ok(report)
+}

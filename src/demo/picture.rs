@@ -1,0 +1,144 @@
+//! The demo's picture, `learning_curves.svg`: energy per litre over the episodes of every
+//! lockstep run, one colour per controller — each episode as a thin line, the trailing mean
+//! over the comparison window in bold, and the run's window mean (inventory-corrected, the
+//! table's J/L) dashed across the whole plot, so a short baseline run compares with the
+//! learner's last episodes. A legend beside the plot names each controller with its window
+//! mean. Drawn with [`ecoscan::plot`] like `ecoscan train`'s figures.
+
+use ecoscan::eval::{j_per_l, trailing_means};
+use ecoscan::plot::{DrawError, FONT, PALETTE, Picture, drawing, finite_runs, frame, padded_range};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::ControllerRun;
+
+const TITLE: &str =
+    "Energy per litre delivered: 15 s episodes (thin), trailing mean (bold), over Modbus TCP";
+/// Width of the legend beside the plot (px).
+const LEGEND_W: u32 = 190;
+
+/// One controller's curve.
+struct Curve<'a> {
+    name: &'a str,
+    /// Metered energy per litre of each episode (J/L; NaN without volume).
+    episodes: Vec<f64>,
+    /// Trailing mean of `episodes` over the comparison window.
+    trailing: Vec<Option<f64>>,
+    /// Episodes of the comparison window.
+    window: usize,
+    /// The window's inventory-corrected mean (J/L).
+    window_mean: f64,
+}
+
+/// The learning curves of the demo's lockstep runs.
+pub struct LearningCurves<'a> {
+    curves: Vec<Curve<'a>>,
+}
+
+impl<'a> LearningCurves<'a> {
+    /// The curves of `runs`, in their order.
+    pub fn of(runs: &'a [ControllerRun]) -> LearningCurves<'a> {
+        let curves = runs
+            .iter()
+            .map(|r| {
+                let episodes: Vec<f64> = r
+                    .report
+                    .episode_records
+                    .iter()
+                    .map(|e| j_per_l(e.energy_total_kj, e.volume_l))
+                    .collect();
+                let window = r.window.episodes.max(1);
+                Curve {
+                    name: r.report.controller,
+                    trailing: trailing_means(&episodes, window),
+                    episodes,
+                    window: r.window.episodes,
+                    window_mean: r.window.energy_j_per_l,
+                }
+            })
+            .collect();
+        LearningCurves { curves }
+    }
+}
+
+impl Picture for LearningCurves<'_> {
+    fn size(&self) -> (u32, u32) {
+        (900, 450)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let body = root.titled(TITLE, (FONT, 20)).map_err(drawing)?;
+        let (plot, legend) = body.split_horizontally(self.size().0 - LEGEND_W);
+        let n_max = self
+            .curves
+            .iter()
+            .map(|c| c.episodes.len())
+            .max()
+            .unwrap_or(1)
+            .max(2);
+        let y = padded_range(
+            self.curves
+                .iter()
+                .flat_map(|c| c.episodes.iter().copied().chain([c.window_mean])),
+            1.0,
+        );
+        let y = y.start.max(0.0)..y.end;
+        let x_end = n_max as f64;
+        let mut chart = frame(&plot, None, (1.0..x_end, "episode"), (y, "J/L"))?;
+        for (k, c) in self.curves.iter().enumerate() {
+            let colour = PALETTE[k % PALETTE.len()];
+            let numbered = |i: usize| (i + 1) as f64;
+            let thin = c
+                .episodes
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| (numbered(i), v));
+            for run in finite_runs(thin) {
+                chart
+                    .draw_series(LineSeries::new(run, colour.mix(0.35).stroke_width(1)))
+                    .map_err(drawing)?;
+            }
+            let bold = c
+                .trailing
+                .iter()
+                .enumerate()
+                .map(|(i, m)| (numbered(i), m.unwrap_or(f64::NAN)));
+            for run in finite_runs(bold) {
+                chart
+                    .draw_series(LineSeries::new(run, colour.stroke_width(3)))
+                    .map_err(drawing)?;
+            }
+            if c.window_mean.is_finite() {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        [(1.0, c.window_mean), (x_end, c.window_mean)],
+                        6,
+                        4,
+                        colour.stroke_width(2),
+                    ))
+                    .map_err(drawing)?;
+            }
+            let ly = 30 + 40 * k as i32;
+            legend
+                .draw(&PathElement::new(
+                    vec![(10, ly), (36, ly)],
+                    colour.stroke_width(3),
+                ))
+                .map_err(drawing)?;
+            legend
+                .draw(&Text::new(c.name, (44, ly - 9), (FONT, 15)))
+                .map_err(drawing)?;
+            legend
+                .draw(&Text::new(
+                    format!("last {}: {:.0} J/L", c.window, c.window_mean),
+                    (44, ly + 8),
+                    (FONT, 12),
+                ))
+                .map_err(drawing)?;
+        }
+        Ok(())
+    }
+}

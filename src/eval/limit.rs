@@ -1,0 +1,179 @@
+//! The plant's energy limit at a time of a scenario, and the part of it a controller can
+//! reach within its priming setpoint ranges.
+//!
+//! The limit itself is the simulator's ([`plant_sim::plant::energy_limit`]: each stage at
+//! its best specific energy, summed as eq. 34 sums the stages' energies); here it is only
+//! evaluated at the right plant and demand. Evaluation only: no controller is told it.
+
+use plant_sim::params::Params;
+use plant_sim::plant::{EnergyLimit, PumpCurve, energy_limit};
+use plant_sim::scenario::Scenario;
+
+/// A plant and its demand at one time of a scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatingPoint {
+    /// The plant's parameters in force.
+    pub params: Params,
+    /// The demand on the rotary feeder then, demand factor applied (L/s).
+    pub demand_l_per_s: f64,
+}
+
+impl OperatingPoint {
+    /// At plant time 0.
+    pub fn initial(s: &Scenario) -> OperatingPoint {
+        OperatingPoint {
+            params: s.params,
+            demand_l_per_s: s.demand.at(0.0) * s.params.demand_factor,
+        }
+    }
+
+    /// After every change of the scenario (1 s after the last one; at time 0 when there is
+    /// none).
+    pub fn after_changes(s: &Scenario) -> OperatingPoint {
+        let mut params = s.params;
+        for c in &s.changes {
+            c.params.apply(&mut params);
+        }
+        let t = s.changes.last().map_or(0.0, |c| c.at_s + 1.0);
+        OperatingPoint {
+            params,
+            demand_l_per_s: s.demand.at(t) * params.demand_factor,
+        }
+    }
+
+    /// The energy limit here, with or without instrument air.
+    pub fn limit(&self, count_air: bool) -> EnergyLimit {
+        energy_limit(&self.params, self.demand_l_per_s, count_air)
+    }
+
+    /// Energy per episode of `episode_s` at `j_per_l` and this demand (kJ).
+    pub fn kj_per_episode(&self, j_per_l: f64, episode_s: f64) -> f64 {
+        j_per_l * self.demand_l_per_s * episode_s / 1000.0
+    }
+
+    /// [`attainable_limit_j_per_l`] here.
+    pub fn attainable_j_per_l(&self, count_air: bool, max_on_s: [f64; 2]) -> f64 {
+        attainable_limit_j_per_l(&self.params, self.demand_l_per_s, count_air, max_on_s)
+    }
+}
+
+/// The energy limit (J/L) when each vacuum pump's on-time is confined to its priming
+/// setpoint's range (`max_on_s`: pump 1, pump 2): when a pump conveys slower than nominal its
+/// container is full only after the longest priming time a controller may set, and the
+/// plant's limit (full cycles) cannot be reached by any controller. Equal to the limit when
+/// every full cycle fits in its range.
+pub fn attainable_limit_j_per_l(
+    p: &Params,
+    demand_l_per_s: f64,
+    count_air: bool,
+    max_on_s: [f64; 2],
+) -> f64 {
+    let limit = energy_limit(p, demand_l_per_s, count_air);
+    let curves = [PumpCurve::vacuum_pump_1(p), PumpCurve::vacuum_pump_2(p)];
+    let stages = [limit.vacuum_pump_1, limit.vacuum_pump_2];
+    let mut total = limit.total_j_per_l();
+    for ((curve, stage), max_on) in curves.iter().zip(stages).zip(max_on_s) {
+        let full = curve.full_after_s();
+        if !(full.is_finite() && full > max_on) {
+            continue;
+        }
+        // Power (W) from the full-cycle figure, then the best cycle within the range.
+        let per_s = stage.total_j_per_l(count_air) * curve.capacity_l / full;
+        let moved = curve.conveyed_l(max_on).min(curve.capacity_l);
+        let capped = if moved > 0.0 {
+            per_s * max_on / moved
+        } else {
+            f64::INFINITY
+        };
+        total += capped - stage.total_j_per_l(count_air);
+    }
+    total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Relative tolerance of the regression figures (they are printed to 6 significant
+    /// digits below).
+    const REL: f64 = 1e-6;
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= REL * b.abs().max(1.0)
+    }
+
+    #[test]
+    fn initial_and_final_points_of_a_scenario_without_changes_agree() {
+        let s = Scenario::nominal();
+        let a = OperatingPoint::initial(&s);
+        assert_eq!(a, OperatingPoint::after_changes(&s));
+        assert_eq!(a.demand_l_per_s, s.demand.at(0.0) * s.params.demand_factor);
+        assert_eq!(
+            a.limit(s.count_air).total_j_per_l(),
+            plant_sim::plant::energy_limit_j_per_l(&s.params, a.demand_l_per_s, s.count_air)
+        );
+    }
+
+    #[test]
+    fn the_final_point_applies_every_change() {
+        let s = Scenario::drift_at(150.0);
+        let (start, end) = (
+            OperatingPoint::initial(&s),
+            OperatingPoint::after_changes(&s),
+        );
+        assert_ne!(start.params, end.params);
+        let mut expected = s.params;
+        for c in &s.changes {
+            c.params.apply(&mut expected);
+        }
+        assert_eq!(end.params, expected);
+        let t = s.changes.last().expect("a change").at_s + 1.0;
+        assert_eq!(end.demand_l_per_s, s.demand.at(t) * expected.demand_factor);
+    }
+
+    #[test]
+    fn energy_per_episode_table() {
+        // (J/L, demand L/s, episode s, kJ)
+        let cases = [
+            (4000.0, 0.1, 15.0, 6.0),
+            (4179.6, 0.1, 15.0, 6.2694),
+            (0.0, 0.1, 15.0, 0.0),
+            (1000.0, 0.0, 15.0, 0.0),
+        ];
+        for (j_per_l, demand, episode_s, kj) in cases {
+            let p = OperatingPoint {
+                params: Scenario::nominal().params,
+                demand_l_per_s: demand,
+            };
+            let got = p.kj_per_episode(j_per_l, episode_s);
+            assert!(close(got, kj), "{j_per_l} J/L {demand} L/s: {got} vs {kj}");
+        }
+    }
+
+    #[test]
+    fn the_attainable_limit_is_the_limit_when_full_cycles_fit_and_rises_as_ranges_shrink() {
+        let s = Scenario::nominal();
+        let p = OperatingPoint::initial(&s);
+        let limit = p.limit(s.count_air);
+        let full = [limit.vacuum_pump_1_best_on_s, limit.vacuum_pump_2_best_on_s];
+        assert_eq!(
+            p.attainable_j_per_l(s.count_air, [full[0] + 1.0, full[1] + 1.0]),
+            limit.total_j_per_l()
+        );
+        assert_eq!(
+            p.attainable_j_per_l(s.count_air, full),
+            limit.total_j_per_l()
+        );
+        let mut last = limit.total_j_per_l();
+        for fraction in [0.9, 0.7, 0.5, 0.3] {
+            let capped = p.attainable_j_per_l(s.count_air, [full[0] * fraction, full[1]]);
+            assert!(capped > last, "{fraction}: {capped} <= {last}");
+            last = capped;
+        }
+        assert_eq!(
+            p.attainable_j_per_l(s.count_air, [0.0, full[1]]),
+            f64::INFINITY,
+            "a range that conveys nothing"
+        );
+    }
+}

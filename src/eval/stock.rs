@@ -1,0 +1,276 @@
+//! Stock valuation: the energy embodied in the material the plant holds.
+//!
+//! Material in a storage has been moved there by every stage upstream of it; each litre is
+//! valued at the best specific energy (J/L, the energy limit's per-stage figures) of those
+//! stages. The change of this value over a window is what a controller drew from (or left
+//! in) the plant on top of its metered energy.
+//!
+//! Two views of the stock: the simulator's ground truth ([`Stock`] built from its
+//! inventory; `ecoscan train`), and what the level sensors of the scan's image show
+//! ([`SensedStock`]; the demo over Modbus TCP, which cannot see the vacuum pumps' own
+//! containers: [`Stock::pump_containers_full`] bounds that blind spot).
+
+use plant_sim::plant::{EnergyLimit, Inventory};
+use runtime::control::PlantConstants;
+use runtime::image::Image;
+use runtime::io_map::{IoMap, SignalId};
+
+/// The best specific energy of each stage that moves material into a storage (J/L).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageValues {
+    /// Belt conveyor (buffer 1 -> mini hopper 1).
+    pub belt_conveyor: f64,
+    /// Vacuum pump 1 (mini hopper 1 -> buffer 2).
+    pub vacuum_pump_1: f64,
+    /// Vibration conveyor (buffer 2 -> mini hopper 2).
+    pub vibration_conveyor: f64,
+    /// Vacuum pump 2 (mini hopper 2 -> dosing buffer 3).
+    pub vacuum_pump_2: f64,
+}
+
+impl StageValues {
+    /// The stages' figures of an energy limit, air counted as the limit counts it.
+    pub fn of(limit: &EnergyLimit) -> StageValues {
+        let a = limit.count_air;
+        StageValues {
+            belt_conveyor: limit.belt_conveyor.total_j_per_l(a),
+            vacuum_pump_1: limit.vacuum_pump_1.total_j_per_l(a),
+            vibration_conveyor: limit.vibration_conveyor.total_j_per_l(a),
+            vacuum_pump_2: limit.vacuum_pump_2.total_j_per_l(a),
+        }
+    }
+}
+
+/// Litres held per storage stage, at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Stock {
+    /// Mini hopper 1 (L).
+    pub mini_hopper_1_l: f64,
+    /// Vacuum pump 1's container plus buffer 2 (L).
+    pub buffer_2_l: f64,
+    /// Mini hopper 2 (L).
+    pub mini_hopper_2_l: f64,
+    /// Vacuum pump 2's container plus dosing buffer 3 (L).
+    pub buffer_3_l: f64,
+}
+
+impl Stock {
+    /// The simulator's ground truth: each pump's container counts with the storage it
+    /// discharges into.
+    pub fn of_inventory(i: &Inventory) -> Stock {
+        Stock {
+            mini_hopper_1_l: i.mini_hopper_1_l,
+            buffer_2_l: i.buffer_2_l + i.vacuum_pump_1_l,
+            mini_hopper_2_l: i.mini_hopper_2_l,
+            buffer_3_l: i.buffer_3_l + i.vacuum_pump_2_l,
+        }
+    }
+
+    /// Both vacuum pumps' containers full and nothing else: the most stock the level sensors
+    /// cannot see (at most one load per pump).
+    pub fn pump_containers_full(plant: &PlantConstants) -> Stock {
+        Stock {
+            buffer_2_l: plant.vacuum_pump_1.capacity_l,
+            buffer_3_l: plant.vacuum_pump_2.capacity_l,
+            ..Stock::default()
+        }
+    }
+
+    /// The energy embodied in this stock (kJ): each storage's litres at the summed values of
+    /// the stages upstream of it.
+    pub fn embodied_kj(&self, v: &StageValues) -> f64 {
+        let (belt, p1, vib, p2) = (
+            v.belt_conveyor,
+            v.vacuum_pump_1,
+            v.vibration_conveyor,
+            v.vacuum_pump_2,
+        );
+        (self.mini_hopper_1_l * belt
+            + self.buffer_2_l * (belt + p1)
+            + self.mini_hopper_2_l * (belt + p1 + vib)
+            + self.buffer_3_l * (belt + p1 + vib + p2))
+            / 1000.0
+    }
+}
+
+/// A signal [`SensedStock::resolve`] needs is not in the map.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MissingSignal {
+    /// The map's file.
+    pub file: String,
+    /// The signal.
+    pub name: &'static str,
+}
+
+impl std::fmt::Display for MissingSignal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: signal \"{}\" is missing", self.file, self.name)
+    }
+}
+
+impl std::error::Error for MissingSignal {}
+
+/// The level signals that show the plant's stock, read from the scan's image.
+#[derive(Debug, Clone, Copy)]
+pub struct SensedStock {
+    mini_hopper_1: SignalId,
+    buffer_2: SignalId,
+    mini_hopper_2: SignalId,
+    buffer_3_weight: SignalId,
+    plant: PlantConstants,
+}
+
+impl SensedStock {
+    /// The signals of `map`; volumes and density from `plant`.
+    ///
+    /// # Errors
+    /// [`MissingSignal`] for the first level signal the map lacks.
+    pub fn resolve(map: &IoMap, plant: PlantConstants) -> Result<SensedStock, MissingSignal> {
+        let id = |name: &'static str| {
+            map.signal(name).ok_or_else(|| MissingSignal {
+                file: map.file().to_owned(),
+                name,
+            })
+        };
+        Ok(SensedStock {
+            mini_hopper_1: id("mini_hopper_1_level")?,
+            buffer_2: id("buffer_2_level")?,
+            mini_hopper_2: id("mini_hopper_2_level")?,
+            buffer_3_weight: id("buffer_3_weight")?,
+            plant,
+        })
+    }
+
+    /// The stock the sensors show now (a signal without a value counts as empty). The
+    /// vacuum pumps' own containers are not measured: their load shows up in the next
+    /// storage once discharged.
+    pub fn stock(&self, image: &Image) -> Stock {
+        let p = &self.plant;
+        let level = |id, full_l: f64| image.value(id).unwrap_or(0.0) / 100.0 * full_l;
+        Stock {
+            mini_hopper_1_l: level(self.mini_hopper_1, p.mini_hopper_volume_l),
+            buffer_2_l: level(self.buffer_2, p.buffer_volume_l),
+            mini_hopper_2_l: level(self.mini_hopper_2, p.mini_hopper_volume_l),
+            buffer_3_l: image.value(self.buffer_3_weight).unwrap_or(0.0) / p.bulk_density_kg_per_l,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Absolute tolerance of the kJ figures below (exact decimal arithmetic would give 0).
+    const TOL_KJ: f64 = 1e-12;
+
+    const VALUES: StageValues = StageValues {
+        belt_conveyor: 100.0,
+        vacuum_pump_1: 1000.0,
+        vibration_conveyor: 10.0,
+        vacuum_pump_2: 2000.0,
+    };
+
+    #[test]
+    fn embodied_energy_table() {
+        // (stock, kJ): a litre in a storage carries every stage upstream of it.
+        let cases = [
+            (Stock::default(), 0.0),
+            (
+                Stock {
+                    mini_hopper_1_l: 1.0,
+                    ..Stock::default()
+                },
+                0.1,
+            ),
+            (
+                Stock {
+                    buffer_2_l: 1.0,
+                    ..Stock::default()
+                },
+                1.1,
+            ),
+            (
+                Stock {
+                    mini_hopper_2_l: 1.0,
+                    ..Stock::default()
+                },
+                1.11,
+            ),
+            (
+                Stock {
+                    buffer_3_l: 1.0,
+                    ..Stock::default()
+                },
+                3.11,
+            ),
+            (
+                Stock {
+                    mini_hopper_1_l: 2.0,
+                    buffer_2_l: 3.0,
+                    mini_hopper_2_l: 0.5,
+                    buffer_3_l: 10.0,
+                },
+                0.2 + 3.3 + 0.555 + 31.1,
+            ),
+        ];
+        for (stock, kj) in cases {
+            let got = stock.embodied_kj(&VALUES);
+            assert!((got - kj).abs() <= TOL_KJ, "{stock:?}: {got} vs {kj}");
+        }
+    }
+
+    #[test]
+    fn pump_containers_count_with_the_storage_they_discharge_into() {
+        let inventory = Inventory {
+            mini_hopper_1_l: 1.0,
+            buffer_2_l: 2.0,
+            vacuum_pump_1_l: 0.25,
+            mini_hopper_2_l: 3.0,
+            buffer_3_l: 4.0,
+            vacuum_pump_2_l: 0.5,
+            ..Inventory::default()
+        };
+        let s = Stock::of_inventory(&inventory);
+        assert_eq!(
+            s,
+            Stock {
+                mini_hopper_1_l: 1.0,
+                buffer_2_l: 2.25,
+                mini_hopper_2_l: 3.0,
+                buffer_3_l: 4.5,
+            }
+        );
+        let plant = PlantConstants::default();
+        let blind = Stock::pump_containers_full(&plant).embodied_kj(&VALUES);
+        let expected = (plant.vacuum_pump_1.capacity_l * 1100.0
+            + plant.vacuum_pump_2.capacity_l * 3110.0)
+            / 1000.0;
+        assert!((blind - expected).abs() <= TOL_KJ, "{blind} vs {expected}");
+    }
+
+    #[test]
+    fn stage_values_follow_the_limit_and_its_air_choice() {
+        let s = plant_sim::scenario::Scenario::nominal();
+        let demand = s.demand.at(0.0);
+        for count_air in [false, true] {
+            let limit = plant_sim::plant::energy_limit(&s.params, demand, count_air);
+            let v = StageValues::of(&limit);
+            assert_eq!(
+                v.belt_conveyor,
+                limit.belt_conveyor.total_j_per_l(count_air)
+            );
+            assert_eq!(
+                v.vacuum_pump_1,
+                limit.vacuum_pump_1.total_j_per_l(count_air)
+            );
+            assert_eq!(
+                v.vibration_conveyor,
+                limit.vibration_conveyor.total_j_per_l(count_air)
+            );
+            assert_eq!(
+                v.vacuum_pump_2,
+                limit.vacuum_pump_2.total_j_per_l(count_air)
+            );
+        }
+    }
+}

@@ -1,0 +1,173 @@
+//! What a training run is told: the train config file (`[scan]`, `[priming]`, `[learner]`),
+//! the scenario it trains on, and the run's options.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use plant_sim::scenario::Scenario;
+use runtime::control::PlantConstants;
+use runtime::control::learned::LearnedConfig;
+use serde::{Deserialize, Serialize};
+
+/// Timing of the co-simulation (`[scan]` of a train config file).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainScan {
+    /// Scan cycle in plant time (s).
+    pub cycle_s: f64,
+    /// The simulator's integration step (s); the cycle must be a whole number of steps.
+    pub device_step_s: f64,
+    /// Decision period (s).
+    pub decision_period_s: f64,
+    /// Episode length (s), 15 in the paper.
+    pub episode_s: f64,
+}
+
+impl Default for TrainScan {
+    /// 100 ms scans with 100 ms device steps: the simulator integrates exactly with steps up
+    /// to 0.5 s when on-times are whole steps; 100 ms makes every priming time a whole number
+    /// of 0.1 s (pump 1's full 4.575 s becomes 4.6 s), and 450 episodes × 10 seeds × 3
+    /// controllers take a few seconds on two cores.
+    fn default() -> Self {
+        TrainScan {
+            cycle_s: 0.1,
+            device_step_s: 0.1,
+            decision_period_s: 0.5,
+            episode_s: 15.0,
+        }
+    }
+}
+
+/// A train configuration file: `[scan]`, `[priming]` and `[learner]` (all optional).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Co-simulation timing.
+    pub scan: TrainScan,
+    /// The priming-time setpoint ranges of the control program (and so of the learner).
+    pub priming: TrainPriming,
+    /// The learner.
+    pub learner: LearnedConfig,
+}
+
+/// The longest priming time the control program accepts per pump (`[priming]`): the
+/// setpoint ranges `0..=max` the learner is told about.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainPriming {
+    /// Vacuum pump 1 (s).
+    pub vacuum_pump_1_max_s: f64,
+    /// Vacuum pump 2 (s).
+    pub vacuum_pump_2_max_s: f64,
+}
+
+impl Default for TrainPriming {
+    fn default() -> Self {
+        let p = PlantConstants::default();
+        TrainPriming {
+            vacuum_pump_1_max_s: p.vacuum_pump_1.max_on_s,
+            vacuum_pump_2_max_s: p.vacuum_pump_2.max_on_s,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// The plant as the control program knows it, with this config's priming ranges.
+    pub fn plant(&self) -> PlantConstants {
+        let mut p = PlantConstants::default();
+        p.vacuum_pump_1.max_on_s = self.priming.vacuum_pump_1_max_s;
+        p.vacuum_pump_2.max_on_s = self.priming.vacuum_pump_2_max_s;
+        p
+    }
+
+    /// Read a TOML train config.
+    ///
+    /// # Errors
+    /// The file and the key that is wrong.
+    pub fn load(path: &Path) -> anyhow::Result<TrainConfig> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read train config", path.display()))?;
+        let c: TrainConfig =
+            toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        for (key, v) in [
+            ("priming.vacuum_pump_1_max_s", c.priming.vacuum_pump_1_max_s),
+            ("priming.vacuum_pump_2_max_s", c.priming.vacuum_pump_2_max_s),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
+                anyhow::bail!("{}: {key} = {v}: must be in (0, 3600] s", path.display());
+            }
+        }
+        Ok(c)
+    }
+}
+
+/// Which plant a run trains on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainScenario {
+    /// Name in reports (`nominal`, `drift` or the file).
+    pub name: String,
+    /// The scenario (its step is replaced by the config's device step).
+    pub scenario: Scenario,
+    /// Plant time of a parameter change (drift), if any.
+    pub change_at_s: Option<f64>,
+}
+
+impl TrainScenario {
+    /// The nominal plant.
+    pub fn nominal() -> Self {
+        TrainScenario {
+            name: "nominal".into(),
+            scenario: Scenario::nominal(),
+            change_at_s: None,
+        }
+    }
+
+    /// The drift scenario with its change after `episodes` episodes of `episode_s`.
+    pub fn drift(episodes: u32, episode_s: f64) -> Self {
+        let at = f64::from(episodes) * episode_s;
+        TrainScenario {
+            name: "drift".into(),
+            scenario: Scenario::drift_at(at),
+            change_at_s: Some(at),
+        }
+    }
+
+    /// A scenario file.
+    ///
+    /// # Errors
+    /// The scenario's own error (file, line, key).
+    pub fn file(path: &Path) -> anyhow::Result<Self> {
+        let scenario = Scenario::load(path)?;
+        let change_at_s = scenario.changes.first().map(|c| c.at_s);
+        Ok(TrainScenario {
+            name: path.display().to_string(),
+            scenario,
+            change_at_s,
+        })
+    }
+}
+
+/// Everything a training run needs.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    /// Episodes per run.
+    pub episodes: u32,
+    /// Seeds 0..seeds.
+    pub seeds: u32,
+    /// Configuration.
+    pub config: TrainConfig,
+    /// Plant.
+    pub scenario: TrainScenario,
+    /// Worker threads (0 = one per core).
+    pub threads: usize,
+    /// Retain directory for the learners' weights (None = no persistence).
+    pub retain_dir: Option<PathBuf>,
+    /// Save the weights every this many episodes (and at the end).
+    pub retain_every: u32,
+    /// Resume each seed's learner from its retain file when present.
+    pub resume: bool,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Stop each learner after this many episodes without the final save (tests: a kill).
+    pub kill_after: Option<u32>,
+}
