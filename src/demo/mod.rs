@@ -42,6 +42,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, anyhow, bail};
 use clap::Args;
 use ecoscan::eval::{OperatingPoint, SensedStock, StageValues, Stock, WindowMeans, j_per_l};
+use ecoscan::train::TrainScan;
 use indicatif::{ProgressBar, ProgressStyle};
 use plant_sim::plant::EnergyLimit;
 use plant_sim::scenario::Scenario;
@@ -63,9 +64,6 @@ const BASELINES: [&str; 2] = ["paper-baseline", "rule"];
 const EPISODE_S: f64 = 15.0;
 /// Scan period (s of plant time).
 const CYCLE_S: f64 = 0.010;
-/// Scan cycle of the lockstep comparison (plant time): the training cycle of `ecoscan train`
-/// (`TrainScan::default`), so the demo's learner is the one the Results section measures.
-const LOCKSTEP_CYCLE_S: f64 = 0.1;
 
 /// Arguments of `ecoscan demo` (all defaulted: `ecoscan` alone runs the defaults).
 #[derive(Debug, Args)]
@@ -233,6 +231,9 @@ fn lockstep_phase(
     registry: &Registry,
 ) -> anyhow::Result<ControllerRun> {
     let started = Instant::now();
+    // The training cycle of `ecoscan train`, so the demo's learner is the one the Results
+    // section measures.
+    let cycle_s = TrainScan::default().cycle_s;
     let sim = SimChild::spawn(
         &[
             "--clock".into(),
@@ -259,7 +260,7 @@ fn lockstep_phase(
     let plant = PlantConstants::default();
     let controller = controller_by_name(name, &plant)?;
     let config = ScanConfig {
-        plant_cycle_s: LOCKSTEP_CYCLE_S,
+        plant_cycle_s: cycle_s,
         clock: Clock::Virtual,
         episode_s: EPISODE_S,
         control: ControlConfig {
@@ -270,7 +271,7 @@ fn lockstep_phase(
     };
     let mut scanner = Scanner::new(&map, controller, config)?;
     // An episode is closed by the first scan at or after its end.
-    let total_scans = (f64::from(episodes) * EPISODE_S / LOCKSTEP_CYCLE_S).round() as u64 + 1;
+    let total_scans = (f64::from(episodes) * EPISODE_S / cycle_s).round() as u64 + 1;
     let stock = SensedStock::resolve(&map, plant)?;
     let values = StageValues::of(&nominal_limit());
     // Embodied energy of the visible stock at each episode end (index 0: after the first scan).
