@@ -4,6 +4,8 @@
 //!
 //! Modules, from the wire up:
 //!
+//! - [`modbus`]: the Modbus spec itself (tables, function and exception codes, quantity
+//!   limits, 0-based addresses and the 1-based notation), the leaf under everything below.
 //! - [`transport`]: block reads and writes of one Modbus table, over TCP ([`transport::ModbusTcp`],
 //!   bounded timeouts, reconnect with capped backoff) or an in-memory register bank.
 //! - [`io_map`]: `io_map.toml`, every signal by name (table, address, type, scale, access),
@@ -24,7 +26,8 @@
 //! - [`timing`] (absolute deadlines, wake-up strategies, real-time settings), [`os`] (the
 //!   Linux calls behind them, the crate's only `unsafe`), [`stats`] (allocation-free
 //!   histograms of the scan's phases).
-//! - [`retain`]: the retain file that keeps a learner's weights across runs.
+//! - [`retain`]: the retain file that keeps a learner's weights across runs; [`fsio`]: the
+//!   one atomic file write (temp file, fsync, rename, fsync of the directory).
 //!
 //! One scan ([`scan::Scanner::scan`]), data flow:
 //!
@@ -45,8 +48,10 @@
 
 pub mod control;
 pub mod episode;
+pub mod fsio;
 pub mod image;
 pub mod io_map;
+pub mod modbus;
 pub mod os;
 pub mod plan;
 pub mod process;

@@ -1,0 +1,188 @@
+//! The I/O map: every signal the soft-PLC reads or writes, loaded from `io_map.toml`.
+//!
+//! Loading happens in two stages. First a serde mirror of the file ([`toml`] with spanned
+//! values, `deny_unknown_fields`) catches syntax errors, unknown keys and wrong value types;
+//! then validation turns the mirror into an [`IoMap`], the only form the rest of the runtime
+//! sees. Every error names the file, the line and the key, in one format:
+//!
+//! ```text
+//! io_map.toml:57: signal "buffer_2_full": key "address": overlaps signal "buffer_2_empty" (discrete_input 2)
+//! ```
+//!
+//! # Schema
+//!
+//! `[device]`: `host` (an IP address, so that loading never blocks on name resolution),
+//! `port` (1..=65535), `unit_id` (0..=255), `timeout_ms` (1..=60000, the per-exchange bound).
+//! Optional keys added by the runtime:
+//! - `max_gap` (0..=[`MAX_MAX_GAP`], default [`DEFAULT_MAX_GAP`]): read requests may bridge up to this many
+//!   unmapped addresses to save a request. Set 0 for devices that answer reads of unmapped
+//!   addresses with IllegalDataAddress. Writes never bridge gaps.
+//! - `reconnect_base_ms`, `reconnect_cap_ms` (1..=600000, defaults
+//!   [`DEFAULT_RECONNECT_BASE_MS`] and [`DEFAULT_RECONNECT_CAP_MS`], base ≤ cap): the capped
+//!   exponential backoff between reconnect attempts.
+//!
+//! `[[signal]]`: `name` (`[a-z][a-z0-9_]*`, at most 64 bytes), `table` (`coil`,
+//! `discrete_input`, `input_register`, `holding_register`), `address` (0-based protocol
+//! address, Modbus Application Protocol Specification V1.1b3 section 4.4), `type` (`bool`,
+//! `u16`, `i16`, `u32`, `i32`, `f32`), `scale` (finite, non-zero, default 1), `offset`
+//! (finite, default 0), `unit` (default empty), `word_order` (`big` = high word at the lower
+//! address, or `little`; 32-bit types only, default `big`).
+//! Optional keys added by the runtime:
+//! - `access` (`read` or `write`): default `read` for the read-only tables (discrete inputs,
+//!   input registers) and `write` for coils and holding registers; `read` on a writable table
+//!   makes the signal an input read with FC 1 / FC 3 (many PLCs expose measurements in
+//!   holding registers).
+//! - `min`, `max` (finite, min < max): the engineering range. An input outside it is
+//!   [`Quality::Bad`](crate::image::Quality::Bad); an output is clamped into it.
+//! - `description`: free text for the register table.
+//!
+//! Engineering value = raw × scale + offset. `bool` signals live only in the bit tables
+//! (coils, discrete inputs) and take no scale, offset, min or max; every other type lives only
+//! in the register tables (spec section 4.3).
+//!
+//! A signal the control program needs but the file lacks is reported at the file's last
+//! line (where it would be added), with the key `name`. Validation goes on past the first
+//! error and reports all of them in line order; the serde stage stops at its first, and the
+//! required signals are checked once the map is otherwise valid.
+//!
+//! # Guarantees
+//!
+//! A validated [`IoMap`] has unique names, addresses that fit the 16-bit address space
+//! (computed with `checked_add`), no overlapping signals within a table, types that agree with
+//! their table, finite non-zero scales, and every signal the control program declared as
+//! [`Required`]. Nothing here panics on file contents; indexing an `IoMap` with a
+//! [`SignalId`] from another map panics (ids are only made by the map they index).
+//!
+//! # Modules
+//!
+//! | module | does |
+//! |---|---|
+//! | `types` | the validated forms: [`Signal`], [`Device`], [`DataType`], [`Access`], [`Required`] |
+//! | `error` | [`MapErrorKind`], [`MapError`] (the one message format), [`MapErrors`] |
+//! | `raw` | stage 1: the serde mirror of the file |
+//! | `position` | the one line counter; key and section of a serde-stage error |
+//! | `validate` | stage 2: the mirror into an [`IoMap`], every key through one helper |
+//! | `table` | the register table as text and CSV |
+//! | `wire` | what a map sets up below it: `TcpConfig::from_device`, `MemoryBank::for_map` |
+//!
+//! The protocol's own terms ([`Table`], [`notation`]) come from [`crate::modbus`] and are
+//! re-exported here.
+
+use std::net::SocketAddr;
+use std::ops::Index;
+use std::path::Path;
+
+mod error;
+mod position;
+mod raw;
+mod table;
+mod types;
+mod validate;
+mod wire;
+
+pub use crate::modbus::{Table, notation};
+pub use error::{MapError, MapErrorKind, MapErrors};
+pub use table::{register_table, register_table_csv};
+pub use types::{
+    Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
+    Kind, MAX_MAX_GAP, MAX_NAME_LEN, Required, Signal, SignalId, WordOrder,
+};
+
+use position::{Lines, serde_error};
+use raw::RawFile;
+use validate::Validator;
+
+/// The validated I/O map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IoMap {
+    file: String,
+    device: Device,
+    signals: Vec<Signal>,
+}
+
+impl IoMap {
+    /// Read and validate `path`. Error messages name the file as `path` displays.
+    pub fn load(path: impl AsRef<Path>, required: &[Required<'_>]) -> Result<IoMap, MapErrors> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        match std::fs::read_to_string(path) {
+            Ok(text) => IoMap::parse(&file, &text, required),
+            Err(e) => Err(MapErrors(vec![MapError {
+                file,
+                line: 0,
+                subject: String::new(),
+                key: String::new(),
+                kind: MapErrorKind::Read(e.to_string()),
+            }])),
+        }
+    }
+
+    /// Validate the text of a map; `file` names it in error messages.
+    pub fn parse(file: &str, text: &str, required: &[Required<'_>]) -> Result<IoMap, MapErrors> {
+        let lines = Lines::new(text);
+        let raw: RawFile = match toml::from_str(text) {
+            Ok(raw) => raw,
+            Err(e) => return Err(MapErrors(vec![serde_error(file, text, &lines, &e)])),
+        };
+        Validator::new(file, lines).run(raw, required)
+    }
+
+    /// The file name the map was loaded from.
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    /// The `[device]` section.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// Replace the device address (e.g. from `--device HOST:PORT`), keeping the rest.
+    pub fn set_device_addr(&mut self, addr: SocketAddr) {
+        self.device.host = addr.ip();
+        self.device.port = addr.port();
+    }
+
+    /// All signals in file order; `signals()[id.index()]` is the signal of `id`.
+    pub fn signals(&self) -> &[Signal] {
+        &self.signals
+    }
+
+    /// The id of the signal called `name`.
+    pub fn signal(&self, name: &str) -> Option<SignalId> {
+        self.signals
+            .iter()
+            .position(|s| s.name == name)
+            .and_then(|i| u16::try_from(i).ok())
+            .map(SignalId)
+    }
+
+    /// The signal of `id`, if `id` belongs to this map.
+    pub fn get(&self, id: SignalId) -> Option<&Signal> {
+        self.signals.get(id.index())
+    }
+
+    /// All ids, in file order.
+    pub fn ids(&self) -> impl Iterator<Item = SignalId> + '_ {
+        (0..self.signals.len()).filter_map(|i| u16::try_from(i).ok().map(SignalId))
+    }
+
+    /// Number of signals.
+    pub fn len(&self) -> usize {
+        self.signals.len()
+    }
+
+    /// Whether the map has no signals (never true for a validated map).
+    pub fn is_empty(&self) -> bool {
+        self.signals.is_empty()
+    }
+}
+
+impl Index<SignalId> for IoMap {
+    type Output = Signal;
+
+    /// Panics if `id` comes from another, smaller map.
+    fn index(&self, id: SignalId) -> &Signal {
+        &self.signals[id.index()]
+    }
+}
