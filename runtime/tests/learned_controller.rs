@@ -16,20 +16,13 @@ fn inputs(k: u32) -> ProcessInputs {
     let c = |raw: u32, scale: f64| Counter { raw, scale };
     let level = 40.0 + f64::from(k % 20);
     ProcessInputs {
-        buffer_1_empty: Signal::good(false),
         buffer_1_full: Signal::good(true),
-        buffer_2_empty: Signal::good(false),
         buffer_2_full: Signal::good(k.is_multiple_of(3)),
-        buffer_3_empty: Signal::good(false),
-        buffer_3_full: Signal::good(false),
-        mini_hopper_1_overflow: Signal::good(false),
-        mini_hopper_2_overflow: Signal::good(false),
         mini_hopper_1_level_pct: Signal::good(level),
         mini_hopper_2_level_pct: Signal::good(100.0 - level),
         buffer_1_level_pct: Signal::good(80.0),
         buffer_2_level_pct: Signal::good(50.0),
         buffer_3_weight_kg: Signal::good(5.0),
-        watchdog_tripped: Signal::good(false),
         meters: Signal::good(MeterCounters {
             energy_belt_conveyor: c(250 * k, 0.1),
             energy_vacuum_pump_1: c(1500 * k, 0.1),
@@ -37,6 +30,7 @@ fn inputs(k: u32) -> ProcessInputs {
             volume_delivered: c(50 * k, 0.001),
             ..MeterCounters::default()
         }),
+        ..ProcessInputs::good_default()
     }
 }
 

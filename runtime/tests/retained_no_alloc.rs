@@ -19,27 +19,19 @@ use counting_alloc::allocations;
 /// Inputs of a plant at `t` s: levels that move, meters that count up (so rewards and pump
 /// cycles are real numbers).
 fn inputs(t: f64) -> ProcessInputs {
-    let f = Signal::good(false);
     let wave = |period: f64, lo: f64, hi: f64| lo + (hi - lo) * (0.5 + 0.5 * (t / period).sin());
     let counter = |per_s: f64| Counter {
         raw: (t * per_s) as u32,
         scale: 0.1,
     };
     ProcessInputs {
-        buffer_1_empty: f,
-        buffer_1_full: f,
-        buffer_2_empty: f,
         buffer_2_full: Signal::good(wave(40.0, 0.0, 1.0) > 0.7),
-        buffer_3_empty: f,
         buffer_3_full: Signal::good(wave(55.0, 0.0, 1.0) > 0.8),
-        mini_hopper_1_overflow: f,
-        mini_hopper_2_overflow: f,
         mini_hopper_1_level_pct: Signal::good(wave(7.0, 20.0, 80.0)),
         mini_hopper_2_level_pct: Signal::good(wave(11.0, 20.0, 80.0)),
         buffer_1_level_pct: Signal::good(50.0),
         buffer_2_level_pct: Signal::good(wave(13.0, 30.0, 70.0)),
         buffer_3_weight_kg: Signal::good(wave(17.0, 2.0, 6.0)),
-        watchdog_tripped: f,
         meters: Signal::good(MeterCounters {
             energy_vacuum_pump_1: counter(3050.0),
             energy_vacuum_pump_2: counter(4560.0),
@@ -47,6 +39,7 @@ fn inputs(t: f64) -> ProcessInputs {
             energy_total: counter(9000.0),
             ..MeterCounters::default()
         }),
+        ..ProcessInputs::good_default()
     }
 }
 

@@ -83,8 +83,8 @@ use learner::{
     ActorUpdate, Advantage, Credit, HyperParameters, Observation, Outcome, Range, Traces,
 };
 
-use super::{Action, Controller, PeriodOutcome, PlantConstants, ProcessInputs};
-use crate::episode::{EpisodeRecord, MeterCounters};
+use super::{Action, Controller, ControllerKind, PeriodOutcome, PlantConstants, ProcessInputs};
+use crate::episode::{EpisodeRecord, Eq35Weights, MeterCounters, eq35};
 
 /// The paper's learner: 2 binary + 2 continuous state inputs, 3 continuous + 1 binary action.
 pub type PaperNet = learner::PaperLearner;
@@ -186,6 +186,17 @@ pub struct LearnedReward {
     pub per_kj: f64,
     /// `w_p`: per litre spilled.
     pub per_litre_spilled: f64,
+}
+
+impl LearnedReward {
+    /// The weights as eq. 35 takes them (`m` is the reading [`LearnedReward::kind`] chooses).
+    pub fn weights(&self) -> Eq35Weights {
+        Eq35Weights {
+            w_m: self.per_litre_moved,
+            w_e: self.per_kj,
+            w_p: self.per_litre_spilled,
+        }
+    }
 }
 
 impl Default for LearnedReward {
@@ -629,9 +640,7 @@ impl Learned {
                 5.0 * m.delivered_l + d(0) + 2.0 * d(1) + 3.0 * d(2) + 4.0 * d(3)
             }
         };
-        let r = w.per_litre_moved * moved
-            - w.per_kj * m.energy_kj.supply_kj()
-            - w.per_litre_spilled * m.spilled_l;
+        let r = eq35(w.weights(), moved, m.energy_kj.supply_kj(), m.spilled_l);
         Some(r * self.config.reward_scale)
     }
 
@@ -707,7 +716,7 @@ impl Learned {
 
 impl Controller for Learned {
     fn name(&self) -> &'static str {
-        "learner"
+        ControllerKind::Learner.name()
     }
 
     fn decide(
