@@ -143,7 +143,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
 }
 
 fn print_summary(s: &Summary) {
-    let one = |label: &str, m: &ecoscan::train::ScenarioSummary| {
+    let one = |label: &str, m: &ecoscan::train::ScenarioSummary, drifted: bool| {
         println!(
             "{label}: limit {:.1} J/L (attainable in the priming ranges {:.1}); J/L (x limit): paper-baseline {:.1} ({:.3}), rule {:.1} ({:.3}), learner {:.1} ({:.3}) over episodes {}..{}",
             m.energy_limit_j_per_l,
@@ -157,20 +157,34 @@ fn print_summary(s: &Summary) {
             m.window_first_episode,
             m.episodes
         );
+        let settled = match m.settled_episode {
+            Some(e) => format!("settled at episode {e}"),
+            None => "not settled".to_owned(),
+        };
+        let resettled = match (
+            m.resettled_episodes_after_change,
+            m.resettled_to_attainable_episodes_after_change,
+        ) {
+            (Some(n), Some(a)) => {
+                format!("; re-settled {n} episodes after the change ({a} to the attainable limit)")
+            }
+            (Some(n), None) => {
+                format!("; re-settled {n} episodes after the change (not to the attainable limit)")
+            }
+            (None, _) if drifted => "; not re-settled after the change".to_owned(),
+            (None, _) => String::new(),
+        };
         println!(
-            "  saving vs paper-baseline {:.2} % of a possible {:.2} %; vs rule {:.2} %; learner spill {:.3} L, shortfall {:.3} L (mean per seed); settled at episode {:?}; re-settled {:?} episodes after the change ({:?} to the attainable limit)",
+            "  saving vs paper-baseline {:.2} % of a possible {:.2} %; vs rule {:.2} %; learner spill {:.3} L, shortfall {:.3} L (mean per seed); {settled}{resettled}",
             m.energy_reduction_vs_paper_baseline_pct,
             m.possible_reduction_vs_paper_baseline_pct,
             m.energy_reduction_vs_rule_pct,
             m.learned.spill_l.mean,
             m.learned.shortfall_l.mean,
-            m.settled_episode,
-            m.resettled_episodes_after_change,
-            m.resettled_to_attainable_episodes_after_change
         );
     };
-    one("nominal", &s.main);
+    one("nominal", &s.main, false);
     if let Some(d) = &s.drift {
-        one("drift", d);
+        one("drift", d, true);
     }
 }
