@@ -11,10 +11,10 @@
 //!   than half the period: pure spinning is never used (on a VM it gets throttled by the
 //!   host).
 //!
-//! Measured on a 2-vCPU VM (`ecoscan jitter`, figures in README): relative sleeps were never better than
-//! absolute deadlines; a halted vCPU costs ≈30 µs per wake-up, which a SCHED_IDLE keep-alive
-//! thread pinned to the scan core removes ([`KeepAlive`]); the host steals the vCPU for
-//! 1–20 ms now and then, so no strategy bounds the maximum.
+//! A halted vCPU wakes slowly, which a SCHED_IDLE keep-alive thread pinned to the scan core
+//! avoids ([`KeepAlive`]); no strategy bounds the lateness a hypervisor adds by stealing the
+//! vCPU. The measurements behind these choices are in README, "Timing on 2 cores"
+//! (`ecoscan jitter`).
 //!
 //! Overruns ([`OverrunPolicy`]): when a scan ends after one or more whole periods have
 //! passed since its next deadline, `Skip` (default) drops the deadlines whose window has
