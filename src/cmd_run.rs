@@ -10,11 +10,12 @@ use clap::{Args, ValueEnum};
 use runtime::control::retained::RetainedLearner;
 use runtime::control::{ControlConfig, ControllerKind, PlantConstants, default_learner};
 use runtime::process::required_signals;
-use runtime::scan::{Clock, RunReport, SafeState, ScanConfig, Scanner};
+use runtime::scan::{Clock, RunReport, ScanConfig, Scanner};
 use runtime::timing::{RtConfig, WakeStrategy};
 use runtime::transport::{ModbusTcp, TcpConfig};
 
 use crate::cli_support::{stop_on_shutdown_signal, write_json};
+use crate::run_events::{init_logging, run_with_events, status_line_wanted};
 
 /// The scan's clock on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -73,6 +74,10 @@ pub struct RunArgs {
     /// the last CPU, mlockall, 1 ns timer slack, keep-alive thread); each is reported.
     #[arg(long)]
     rt: bool,
+    /// No status line (it is drawn at most once a second, only when stderr is a terminal).
+    /// Events are logged either way.
+    #[arg(long)]
+    quiet: bool,
 }
 
 /// Run `ecoscan run`.
@@ -127,6 +132,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     let mut transport = ModbusTcp::new(TcpConfig::from_device(map.device()))
         .context("cannot start the Modbus TCP client")?;
+    init_logging();
     let stop = Arc::new(AtomicBool::new(false));
     stop_on_shutdown_signal(Arc::clone(&stop));
     eprintln!(
@@ -140,7 +146,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         Some(file) => run_retained(&map, &plant, &args, file, &mut transport, config, &stop)?,
         None => {
             let controller = args.controller.build(&plant, args.seed)?;
-            runtime::scan::run(&map, controller, &mut transport, config, &stop)?
+            let mut scanner = Scanner::new(&map, controller, config)?;
+            let status_line = status_line_wanted(args.quiet);
+            run_with_events(&mut scanner, &map, &mut transport, &stop, status_line)?
         }
     };
     for line in report.realtime.warnings() {
@@ -151,12 +159,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         write_json(path, &report)?;
         eprintln!("report written to {}", path.display());
     }
-    let why = match report.safe_state {
-        SafeState::Confirmed => return Ok(()),
-        SafeState::NotConfirmed(e) => e.to_string(),
-        SafeState::NotWritten => "never written".to_owned(),
-    };
-    bail!("safe state NOT confirmed — the device's watchdog must act ({why})")
+    let problems = report.problems();
+    if problems.is_empty() {
+        return Ok(());
+    }
+    let why: Vec<String> = problems.iter().map(ToString::to_string).collect();
+    bail!("the run failed: {}", why.join("; "))
 }
 
 /// The learner with its retain file: loaded first, saved in the background while it runs
@@ -181,7 +189,8 @@ fn run_retained(
         ),
     }
     let mut scanner = Scanner::new(map, retained, config)?;
-    let report = scanner.run(transport, stop);
+    let status_line = status_line_wanted(args.quiet);
+    let report = run_with_events(&mut scanner, map, transport, stop, status_line)?;
     let counts = scanner.controller_mut().finish()?;
     eprintln!(
         "retain: {} written ({} episodes learned; {} background saves, {} skipped)",
@@ -217,6 +226,19 @@ fn print_summary(r: &RunReport) {
         r.interlock_trips_total,
         r.safe_state
     );
+    println!(
+        "  good scans {} of {}, scans with a failed request {}; failed requests {}: {}",
+        r.good_scans, r.cycles, r.failed_request_scans, r.failed_requests, r.failures
+    );
+    if let Some(c) = r.last_connect_failure {
+        println!(
+            "  failed connection attempts {} (last: {c})",
+            r.connect_failures
+        );
+    }
+    if r.events_dropped > 0 {
+        println!("  events dropped (queue full): {}", r.events_dropped);
+    }
     println!(
         "  energy {:.3} kJ (supply stations), {:.3} kJ (device total); delivered {:.3} L, spilled {:.3} L, shortfall {:.3} L",
         r.energy_kj, r.energy_total_kj, r.volume_l, r.spill_l, r.shortfall_l

@@ -10,7 +10,8 @@
 //! device), `cmd_train` (co-simulated learning, [`ecoscan::train`]), `cmd_map` (check or
 //! print an io_map), `demo` (the main job), `cmd_probe` (read every signal once),
 //! `cmd_jitter` (wake-up lateness). What several of them share (shutdown signals, the
-//! machine description, JSON reports) is in `cli_support`; evaluation and pictures are in
+//! machine description, JSON reports) is in `cli_support`; `run_events` is `run`'s event
+//! log and status line (a thread outside the scan); evaluation and pictures are in
 //! the library ([`ecoscan::eval`], [`ecoscan::plot`]).
 
 mod cli_support;
@@ -21,6 +22,7 @@ mod cmd_run;
 mod cmd_sim;
 mod cmd_train;
 mod demo;
+mod run_events;
 
 use clap::{Parser, Subcommand};
 

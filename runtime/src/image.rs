@@ -26,7 +26,7 @@
 
 use crate::io_map::{Access, DataType, IoMap, Signal, SignalId, Table, WordOrder};
 use crate::plan::{Plan, PlanError, Request};
-use crate::transport::{BitTable, RegisterTable, Transport, TransportError};
+use crate::transport::{BitTable, FailureCounts, RegisterTable, Transport, TransportError};
 
 /// Quality of a tag.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -125,6 +125,8 @@ pub struct ImageCounters {
     pub bad_values: u64,
     /// Output commands clamped or not finite.
     pub clamped_outputs: u64,
+    /// The failed requests by kind.
+    pub failures: FailureCounts,
 }
 
 /// What one [`Image::read_inputs`] or [`Image::write_outputs`] did.
@@ -136,6 +138,9 @@ pub struct ExchangeReport {
     pub failed: u16,
     /// The first failure.
     pub first_error: Option<TransportError>,
+    /// The index of the request that failed first, in the plan's reads or writes (0 when
+    /// none failed).
+    pub first_failed: u16,
 }
 
 impl ExchangeReport {
@@ -144,14 +149,16 @@ impl ExchangeReport {
         self.failed == 0
     }
 
-    fn record(&mut self, result: &Result<(), TransportError>) {
-        self.requests = self.requests.saturating_add(1);
+    fn record(&mut self, result: &Result<(), TransportError>, failures: &mut FailureCounts) {
         if let Err(e) = result {
+            failures.record(e);
             self.failed = self.failed.saturating_add(1);
             if self.first_error.is_none() {
                 self.first_error = Some(*e);
+                self.first_failed = self.requests;
             }
         }
+        self.requests = self.requests.saturating_add(1);
     }
 }
 
@@ -416,7 +423,7 @@ impl Image {
                     &mut self.words[buf],
                 ),
             };
-            report.record(&result);
+            report.record(&result, &mut self.counters.failures);
             match result {
                 Ok(()) => self.decode_request(&r, now_ns),
                 Err(e) => self.fail_request(&r, &e),
@@ -436,7 +443,7 @@ impl Image {
         for i in 0..self.plan.writes().len() {
             let r = self.plan.writes()[i];
             let result = self.send(transport, &r);
-            report.record(&result);
+            report.record(&result, &mut self.counters.failures);
             self.after_write(&r, &result, now_ns);
         }
         self.count(&report);
@@ -463,7 +470,7 @@ impl Image {
         };
         let result = self.send(transport, &r);
         let mut report = ExchangeReport::default();
-        report.record(&result);
+        report.record(&result, &mut self.counters.failures);
         self.count(&report);
         self.after_write(&r, &result, now_ns);
         result

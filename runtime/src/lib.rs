@@ -21,6 +21,9 @@
 //!   ([`control::ControllerKind`]), pump sequences, interlocks.
 //! - [`episode`]: the run's account from the device's meters (run totals, episodes of 15 s
 //!   of plant time) and the reward of eq. 35.
+//! - [`events`]: the run's changes of state (link lost and restored, connection attempts,
+//!   refused requests, the device's watchdog, interlocks' first trips, the safe state) as
+//!   `Copy` events in a bounded queue to a thread outside the scan, and a live status.
 //! - [`scan`]: the scan loop and its clocks (realtime, lockstep, virtual), ending in the safe
 //!   state; [`scan::RunReport`].
 //! - [`timing`] (absolute deadlines, wake-up strategies, real-time settings), [`os`] (the
@@ -48,6 +51,7 @@
 
 pub mod control;
 pub mod episode;
+pub mod events;
 pub mod fsio;
 pub mod image;
 pub mod io_map;

@@ -41,13 +41,14 @@ use serde::Serialize;
 
 use crate::control::{Commands, ControlConfig, ControlProgram, Controller, InterlockTrips};
 use crate::episode::{ActuatorEnergy, EpisodeAccount, EpisodeRecord};
+use crate::events::{Monitor, Observation, Phase, RequestFailure};
 use crate::image::{Image, OutputError};
 use crate::io_map::{IoMap, SignalId};
 use crate::plan::PlanError;
 use crate::process::{BindError, Binding, NumberOutput};
 use crate::stats::{CycleStats, Percentiles};
 use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
-use crate::transport::{Transport, TransportError};
+use crate::transport::{ConnectFailure, FailureCounts, Transport, TransportError};
 
 /// How scan time relates to plant time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -168,6 +169,8 @@ struct RunCounters {
     requests: u64,
     comm_lost_cycles: u64,
     unwritten_scans: u64,
+    good_scans: u64,
+    failed_request_scans: u64,
     last_error: Option<TransportError>,
 }
 
@@ -231,6 +234,7 @@ pub struct Scanner<C> {
     stats: CycleStats,
     counters: RunCounters,
     safe_state: SafeState,
+    monitor: Option<Monitor>,
     heartbeat: u16,
     cycle: u64,
     steps_per_scan: u16,
@@ -290,6 +294,7 @@ impl<C: Controller> Scanner<C> {
             stats: CycleStats::new(),
             counters: RunCounters::default(),
             safe_state: SafeState::NotWritten,
+            monitor: None,
             heartbeat: 0,
             cycle: 0,
             steps_per_scan,
@@ -306,6 +311,8 @@ impl<C: Controller> Scanner<C> {
     /// [`RunReport::unwritten_scans`]. Binding the map rules this out.
     pub fn scan<T: Transport + ?Sized>(&mut self, transport: &mut T, woke_ns: u64) -> ScanOutcome {
         let now_s = self.cycle as f64 * self.config.plant_cycle_s;
+        // The scan's first failed request, for the events.
+        let mut failure: Option<RequestFailure> = None;
         // 2. (lockstep) advance the plant, then read the inputs.
         if let Some(step) = self.step {
             match step.set(&mut self.image, f64::from(self.steps_per_scan)) {
@@ -313,6 +320,7 @@ impl<C: Controller> Scanner<C> {
                     self.counters.requests += 1;
                     if let Err(e) = self.image.write_on_demand(transport, step.id(), woke_ns) {
                         self.counters.last_error = Some(e);
+                        failure = failure.or(failed(Phase::Step, 0, Some(e)));
                     }
                 }
                 Err(_) => self.counters.unwritten_scans += 1,
@@ -325,6 +333,7 @@ impl<C: Controller> Scanner<C> {
         if let Some(e) = read.first_error {
             self.counters.last_error = Some(e);
         }
+        failure = failure.or(failed(Phase::Read, read.first_failed, read.first_error));
         let t_read = timing::now_ns();
         // 3. decode, 4.–5. control program and interlocks.
         let mut inputs = self.binding.decode(&self.image);
@@ -352,6 +361,11 @@ impl<C: Controller> Scanner<C> {
             if let Some(e) = written.first_error {
                 self.counters.last_error = Some(e);
             }
+            failure = failure.or(failed(
+                Phase::Write,
+                written.first_failed,
+                written.first_error,
+            ));
         } else {
             self.counters.unwritten_scans += 1;
         }
@@ -363,6 +377,22 @@ impl<C: Controller> Scanner<C> {
         self.stats.exec.record(t_write.saturating_sub(woke_ns));
         self.counters.scans += 1;
         self.counters.comm_lost_cycles += u64::from(comm_lost);
+        self.counters.good_scans += u64::from(inputs_good && !comm_lost);
+        self.counters.failed_request_scans += u64::from(failure.is_some());
+        if let Some(monitor) = &mut self.monitor {
+            monitor.observe(&Observation {
+                scan: self.counters.scans - 1,
+                plant_time_s: now_s,
+                comm_lost,
+                failure,
+                transport: transport.counters(),
+                connect_failure: transport.last_connect_failure(),
+                watchdog_tripped: inputs.watchdog_tripped.get(),
+                trips: self.program.trips(),
+                interlocks_active: self.program.interlocks_active(),
+                energy_kj: self.account.run().energy_kj.supply_kj(),
+            });
+        }
         self.cycle += 1;
         ScanOutcome {
             commands,
@@ -405,13 +435,32 @@ impl<C: Controller> Scanner<C> {
 
     /// [`Scanner::write_safe_state`], keeping the outcome only in `self.safe_state`.
     fn command_safe_state<T: Transport + ?Sized>(&mut self, transport: &mut T, now_ns: u64) {
+        let mut request = None;
         self.safe_state = match self.set_outputs(&Commands::OFF) {
             Err(e) => SafeState::NotConfirmed(SafeStateError::Encode(e)),
-            Ok(()) => match self.image.write_outputs(transport, now_ns).first_error {
-                Some(e) => SafeState::NotConfirmed(SafeStateError::Write(e)),
-                None => SafeState::Confirmed,
-            },
+            Ok(()) => {
+                let written = self.image.write_outputs(transport, now_ns);
+                request = failed(Phase::Write, written.first_failed, written.first_error);
+                match written.first_error {
+                    Some(e) => SafeState::NotConfirmed(SafeStateError::Write(e)),
+                    None => SafeState::Confirmed,
+                }
+            }
         };
+        if let Some(monitor) = &mut self.monitor {
+            monitor.safe_state(self.safe_state, request);
+        }
+    }
+
+    /// Attach an event monitor ([`crate::events`]): from the next scan on, every change of
+    /// state is queued as an event and the live status is kept.
+    pub fn attach_monitor(&mut self, monitor: Monitor) {
+        self.monitor = Some(monitor);
+    }
+
+    /// Detach the monitor (dropping it closes its queue: the reader sees the end).
+    pub fn detach_monitor(&mut self) -> Option<Monitor> {
+        self.monitor.take()
     }
 
     /// The loop: scan on the configured clock until the duration has elapsed (plant time) or
@@ -497,6 +546,12 @@ impl<C: Controller> Scanner<C> {
             comm_lost_cycles: self.counters.comm_lost_cycles,
             reconnects: transport.counters().reconnects,
             failed_requests: self.image.counters().failed_requests,
+            failures: self.image.counters().failures,
+            connect_failures: transport.counters().connect_failures,
+            last_connect_failure: transport.last_connect_failure(),
+            good_scans: self.counters.good_scans,
+            failed_request_scans: self.counters.failed_request_scans,
+            events_dropped: self.monitor.as_ref().map_or(0, Monitor::dropped),
             unwritten_scans: self.counters.unwritten_scans,
             pump_cycles: *self.program.pump_cycle_totals(),
             interlock_trips: *self.program.trips(),
@@ -560,6 +615,15 @@ impl<C: Controller> Scanner<C> {
     pub fn episode_records(&self) -> &[EpisodeRecord] {
         &self.episode_log
     }
+}
+
+/// A request failure of `phase`, if `error` is one.
+fn failed(phase: Phase, index: u16, error: Option<TransportError>) -> Option<RequestFailure> {
+    error.map(|error| RequestFailure {
+        phase,
+        index,
+        error,
+    })
 }
 
 /// Build a scanner and run it: the entry point for `ecoscan run`.
@@ -633,6 +697,18 @@ pub struct RunReport {
     pub reconnects: u64,
     /// Failed requests (reads and writes).
     pub failed_requests: u64,
+    /// The failed requests by kind.
+    pub failures: FailureCounts,
+    /// Failed connection attempts (the first one included).
+    pub connect_failures: u64,
+    /// Why the last one failed.
+    pub last_connect_failure: Option<ConnectFailure>,
+    /// Scans with communication and every input good.
+    pub good_scans: u64,
+    /// Scans with at least one failed request.
+    pub failed_request_scans: u64,
+    /// Events dropped because their queue was full (0 without a monitor).
+    pub events_dropped: u64,
     /// Scans that wrote nothing because an output could not be encoded (0 for a bound
     /// map; see [`Scanner::scan`]).
     pub unwritten_scans: u64,

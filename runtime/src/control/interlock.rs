@@ -209,6 +209,11 @@ impl Interlocks {
         &self.trips
     }
 
+    /// Interlocks that forced an actuator off in the last [`Interlocks::apply`].
+    pub fn active(&self) -> u32 {
+        self.active.iter().map(|&a| u32::from(a)).sum()
+    }
+
     /// Apply the interlocks to the commands `wanted`; `on_times` are the pumps' on-times in
     /// their current cycle (None when off). Returns the commands to write.
     pub fn apply(

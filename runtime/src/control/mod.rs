@@ -525,6 +525,11 @@ impl<C: Controller> ControlProgram<C> {
         self.interlocks.trips()
     }
 
+    /// Interlocks that forced an actuator off in the last scan.
+    pub fn interlocks_active(&self) -> u32 {
+        self.interlocks.active()
+    }
+
     /// The pump sequences.
     pub fn sequence(&self) -> &Sequence {
         &self.sequence

@@ -25,10 +25,12 @@
 
 use std::io;
 
+mod failures;
 mod memory;
 mod modbus_tcp;
 
 pub use crate::modbus::{BitTable, ExceptionCode, FunctionCode, RegisterTable};
+pub use failures::{FailureCounts, KindName};
 pub use memory::MemoryBank;
 pub use modbus_tcp::{ModbusTcp, TcpConfig};
 
@@ -127,6 +129,30 @@ pub struct TransportCounters {
     pub reconnect_attempts: u64,
     /// Successful connections after the first.
     pub reconnects: u64,
+    /// Connection attempts that failed (the first one included); the last one's cause is
+    /// [`Transport::last_connect_failure`].
+    pub connect_failures: u64,
+}
+
+/// Why a connection attempt failed. `Copy`, so a scan can hand it on without allocating.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum ConnectFailure {
+    /// The OS refused or failed the connection (e.g. `ConnectionRefused`: nothing listens).
+    #[error("connect: {0}")]
+    Io(io::ErrorKind),
+    /// No connection within the timeout.
+    #[error("connect: no answer within {timeout_ms} ms")]
+    Timeout {
+        /// The bound that elapsed.
+        timeout_ms: u32,
+    },
+}
+
+impl serde::Serialize for ConnectFailure {
+    /// As its message, e.g. `"connect: connection refused"`.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
 }
 
 /// State of the link after [`Transport::poll_reconnect`].
@@ -176,6 +202,12 @@ pub trait Transport {
 
     /// Counters since creation.
     fn counters(&self) -> TransportCounters;
+
+    /// Why the last failed connection attempt failed (None: none failed, or the transport
+    /// has no connections).
+    fn last_connect_failure(&self) -> Option<ConnectFailure> {
+        None
+    }
 }
 
 /// Check a request against the spec's quantity limit and the end of the address space.

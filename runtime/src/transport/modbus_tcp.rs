@@ -33,8 +33,8 @@ use tokio_modbus::Slave;
 use tokio_modbus::client::{Context, Reader, Writer};
 
 use super::{
-    BitTable, ExceptionCode, FunctionCode, Link, RegisterTable, Transport, TransportCounters,
-    TransportError, check_request,
+    BitTable, ConnectFailure, ExceptionCode, FunctionCode, Link, RegisterTable, Transport,
+    TransportCounters, TransportError, check_request,
 };
 
 /// Where and how to connect. [`TcpConfig::from_device`] (with the I/O map in
@@ -83,6 +83,7 @@ pub struct ModbusTcp {
     next_attempt_ns: Option<u64>,
     backoff_ns: u64,
     last_poll_ns: u64,
+    last_connect_failure: Option<ConnectFailure>,
 }
 
 impl fmt::Debug for ModbusTcp {
@@ -119,6 +120,7 @@ impl ModbusTcp {
             next_attempt_ns: None,
             backoff_ns: nanos(config.reconnect_base),
             last_poll_ns: 0,
+            last_connect_failure: None,
         })
     }
 
@@ -192,8 +194,21 @@ impl ModbusTcp {
                 ));
                 true
             }
-            Ok(Err(_)) | Err(_) => false,
+            Ok(Err(e)) => {
+                self.fail_connect(ConnectFailure::Io(e.kind()));
+                false
+            }
+            Err(_elapsed) => {
+                let timeout_ms = self.timeout_ms();
+                self.fail_connect(ConnectFailure::Timeout { timeout_ms });
+                false
+            }
         }
+    }
+
+    fn fail_connect(&mut self, failure: ConnectFailure) {
+        self.counters.connect_failures += 1;
+        self.last_connect_failure = Some(failure);
     }
 
     /// Map the outcome of one bounded exchange, dropping the link on a comm failure.
@@ -342,5 +357,9 @@ impl Transport for ModbusTcp {
 
     fn counters(&self) -> TransportCounters {
         self.counters
+    }
+
+    fn last_connect_failure(&self) -> Option<ConnectFailure> {
+        self.last_connect_failure
     }
 }

@@ -1,0 +1,168 @@
+//! The events as text, for a thread outside the scan (this side allocates). A failed
+//! request is named by function code, table, address range (0-based protocol addresses)
+//! and the map's signals it serves, so the engineer sees which registers the device
+//! refused or never answered.
+
+use crate::io_map::IoMap;
+use crate::plan::{Plan, Request};
+
+use super::{Event, Phase, RequestFailure};
+
+/// How serious an event is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Severity {
+    /// A normal change (connected, restored, cleared).
+    Info,
+    /// Something the engineer should look at (an interlock's first trip, a failed request).
+    Warning,
+    /// The plant is not under control or not safe (link lost, safe state not confirmed).
+    Error,
+}
+
+/// Names the requests of one map's plan. See the module documentation.
+#[derive(Debug, Clone)]
+pub struct Describer {
+    map: IoMap,
+    plan: Plan,
+}
+
+impl Describer {
+    /// For the scanner's `map` and `plan` ([`crate::image::Image::plan`]).
+    pub fn new(map: IoMap, plan: Plan) -> Self {
+        Describer { map, plan }
+    }
+
+    /// The request of a failure, e.g. `FC 4 ReadInputRegisters input_register 0..=42
+    /// [buffer_1_level, ...]`.
+    pub fn request(&self, failure: &RequestFailure) -> String {
+        let index = usize::from(failure.index);
+        let request: Option<&Request> = match failure.phase {
+            // The step register is the plan's only on-demand request (`Scanner::new`).
+            Phase::Step => self.plan.on_demand().get(index),
+            Phase::Read => self.plan.reads().get(index),
+            Phase::Write => self.plan.writes().get(index),
+        };
+        let Some(r) = request else {
+            return format!("{:?} request #{index} (not in the plan)", failure.phase);
+        };
+        let names: Vec<&str> = self
+            .plan
+            .members(r)
+            .iter()
+            .filter_map(|&id| self.map.get(id).map(|s| s.name.as_str()))
+            .collect();
+        let last = u32::from(r.address) + u32::from(r.quantity).max(1) - 1;
+        format!(
+            "FC {} {} {} {}..={} [{}]",
+            r.function.code(),
+            r.function.name(),
+            r.table.name(),
+            r.address,
+            last,
+            names.join(", ")
+        )
+    }
+
+    /// One line for `event`, with its severity.
+    pub fn describe(&self, event: &Event) -> (Severity, String) {
+        let failed = |f: &RequestFailure| format!("{} — request {}", f.error, self.request(f));
+        match *event {
+            Event::Connected { scan } => (
+                Severity::Info,
+                format!("link up: the device answers (scan {scan})"),
+            ),
+            Event::LinkLost {
+                scan,
+                plant_time_s,
+                request,
+                connect,
+            } => {
+                let mut text = format!("link lost at scan {scan} ({plant_time_s:.2} s plant time)");
+                if let Some(c) = connect {
+                    text.push_str(&format!(": {c}"));
+                }
+                if let Some(f) = request {
+                    text.push_str(&format!("; {}", failed(&f)));
+                }
+                (Severity::Error, text)
+            }
+            Event::ConnectAttempt {
+                scan,
+                failure,
+                failures,
+            } => match failure {
+                None => (
+                    Severity::Info,
+                    format!("connect attempt at scan {scan}: connected"),
+                ),
+                Some(c) => (
+                    Severity::Warning,
+                    format!(
+                        "connect attempt at scan {scan} failed: {c} ({failures} failed so far)"
+                    ),
+                ),
+            },
+            Event::LinkRestored {
+                scan,
+                plant_time_s,
+                lost_scans,
+            } => (
+                Severity::Info,
+                format!(
+                    "link restored at scan {scan} ({plant_time_s:.2} s plant time) after {lost_scans} lost scans"
+                ),
+            ),
+            Event::RequestsFailing { scan, request } => (
+                Severity::Warning,
+                format!(
+                    "request failed at scan {scan} (the device answers): {}",
+                    failed(&request)
+                ),
+            ),
+            Event::RequestsOk {
+                scan,
+                failing_scans,
+            } => (
+                Severity::Info,
+                format!(
+                    "every request answered again at scan {scan}, after {failing_scans} scans with failed requests"
+                ),
+            ),
+            Event::WatchdogTripped { scan } => (
+                Severity::Error,
+                format!(
+                    "device watchdog tripped at scan {scan}: the device holds every actuator off"
+                ),
+            ),
+            Event::WatchdogCleared { scan } => (
+                Severity::Info,
+                format!("device watchdog cleared at scan {scan}"),
+            ),
+            Event::InterlockFirstTrip {
+                scan,
+                plant_time_s,
+                interlock,
+            } => (
+                Severity::Warning,
+                format!(
+                    "interlock {} tripped for the first time at scan {scan} ({plant_time_s:.2} s plant time)",
+                    interlock.name()
+                ),
+            ),
+            Event::SafeState { state, request } => {
+                if state.is_confirmed() {
+                    (
+                        Severity::Info,
+                        "safe state (every output off) confirmed by the device".to_owned(),
+                    )
+                } else {
+                    let mut text = format!("safe state {state} — the device's watchdog must act");
+                    if let Some(f) = request {
+                        text.push_str(&format!("; request {}", self.request(&f)));
+                    }
+                    (Severity::Error, text)
+                }
+            }
+        }
+    }
+}

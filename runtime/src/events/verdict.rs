@@ -1,0 +1,89 @@
+//! What makes a run a failure, from its report: a run that never had a good scan, one in
+//! which a request failed on every scan, or one whose final safe state the device did not
+//! confirm has not done its job, whatever else it counted. `ecoscan run` exits non-zero with
+//! these, each saying which.
+
+use crate::scan::{RunReport, SafeState};
+use crate::transport::{ConnectFailure, FailureCounts};
+
+/// Why a run failed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RunProblem {
+    /// No scan had communication and every input good.
+    NoGoodScan {
+        /// Scans done.
+        scans: u64,
+        /// Of which lost communication.
+        comm_lost: u64,
+        /// Why the last connection attempt failed, if one did.
+        connect: Option<ConnectFailure>,
+    },
+    /// Every scan had a failed request.
+    RequestFailedEveryScan {
+        /// Scans done.
+        scans: u64,
+        /// The failed requests by kind.
+        failures: FailureCounts,
+    },
+    /// The device did not confirm the final safe state.
+    SafeStateNotConfirmed(SafeState),
+}
+
+impl core::fmt::Display for RunProblem {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RunProblem::NoGoodScan {
+                scans,
+                comm_lost,
+                connect,
+            } => {
+                write!(
+                    f,
+                    "no scan was good (0 of {scans}; {comm_lost} lost communication"
+                )?;
+                if let Some(c) = connect {
+                    write!(f, "; last {c}")?;
+                }
+                f.write_str(")")
+            }
+            RunProblem::RequestFailedEveryScan { scans, failures } => write!(
+                f,
+                "a request failed on every scan ({scans} of {scans}; failed requests: {failures})"
+            ),
+            RunProblem::SafeStateNotConfirmed(state) => {
+                let why = match state {
+                    SafeState::NotConfirmed(e) => e.to_string(),
+                    SafeState::NotWritten | SafeState::Confirmed => "never written".to_owned(),
+                };
+                write!(
+                    f,
+                    "safe state NOT confirmed — the device's watchdog must act ({why})"
+                )
+            }
+        }
+    }
+}
+
+impl RunReport {
+    /// Why the run failed; empty when it did its job.
+    pub fn problems(&self) -> Vec<RunProblem> {
+        let mut problems = Vec::new();
+        if self.good_scans == 0 {
+            problems.push(RunProblem::NoGoodScan {
+                scans: self.cycles,
+                comm_lost: self.comm_lost_cycles,
+                connect: self.last_connect_failure,
+            });
+        }
+        if self.cycles > 0 && self.failed_request_scans == self.cycles {
+            problems.push(RunProblem::RequestFailedEveryScan {
+                scans: self.cycles,
+                failures: self.failures,
+            });
+        }
+        if !self.safe_state.is_confirmed() {
+            problems.push(RunProblem::SafeStateNotConfirmed(self.safe_state));
+        }
+        problems
+    }
+}

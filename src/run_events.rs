@@ -1,0 +1,162 @@
+//! The event log and status line of `ecoscan run`: a thread outside the scan that turns the
+//! scan's queued events ([`runtime::events`]) into `tracing` events on stderr and, when
+//! stderr is a terminal and `--quiet` is not given, redraws a one-line status (scans, plant
+//! time, link, interlocks active, energy so far) at most once a second.
+//!
+//! The scan only pushes `Copy` events into a bounded queue and stores a few atomics; this
+//! thread formats, allocates and prints. It ends when the scanner's monitor is dropped
+//! (the queue closes) after logging what is still queued. Nothing here panics.
+
+use std::io::{IsTerminal as _, Write as _};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use runtime::control::Controller;
+use runtime::events::{self, Describer, LiveStatus, Monitor, Received, Severity, Status};
+use runtime::io_map::IoMap;
+use runtime::scan::{RunReport, Scanner};
+use runtime::transport::Transport;
+
+/// Events the queue holds before the scan drops (and counts) new ones.
+const QUEUE_CAPACITY: usize = 1024;
+
+/// The status line's period.
+const STATUS_PERIOD: Duration = Duration::from_secs(1);
+
+/// Whether `run` may draw a status line: stderr is a terminal and the user did not ask for
+/// quiet.
+pub fn status_line_wanted(quiet: bool) -> bool {
+    !quiet && std::io::stderr().is_terminal()
+}
+
+/// Log to stderr through `tracing` (colours only on a terminal).
+pub fn init_logging() {
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_target(false)
+        .with_max_level(tracing::Level::INFO)
+        .try_init();
+}
+
+/// Run `scanner` with its events logged by a thread of this module (and the status line
+/// when `status_line`); returns its report once every event is logged.
+pub fn run_with_events<C: Controller, T: Transport + ?Sized>(
+    scanner: &mut Scanner<C>,
+    map: &IoMap,
+    transport: &mut T,
+    stop: &std::sync::atomic::AtomicBool,
+    status_line: bool,
+) -> anyhow::Result<RunReport> {
+    let (sender, receiver) = events::channel(QUEUE_CAPACITY);
+    let live = Arc::new(LiveStatus::default());
+    let describer = Describer::new(map.clone(), scanner.image().plan().clone());
+    let thread_live = Arc::clone(&live);
+    let log: JoinHandle<()> = std::thread::Builder::new()
+        .name("event-log".to_owned())
+        .spawn(move || log_events(&receiver, &describer, &thread_live, status_line))
+        .context("cannot start the event log thread")?;
+    scanner.attach_monitor(Monitor::new(sender, live));
+    let report = scanner.run(transport, stop);
+    // Dropping the monitor closes the queue: the thread logs what is left and ends.
+    drop(scanner.detach_monitor());
+    if log.join().is_err() {
+        eprintln!("warning: the event log thread panicked; events may be missing");
+    }
+    Ok(report)
+}
+
+fn log_events(
+    receiver: &events::EventReceiver,
+    describer: &Describer,
+    live: &LiveStatus,
+    status_line: bool,
+) {
+    let mut shown = false;
+    let mut next_status = Instant::now() + STATUS_PERIOD;
+    loop {
+        let wait = next_status.saturating_duration_since(Instant::now());
+        match receiver.next(wait) {
+            Received::Event(event) => {
+                if shown {
+                    clear_status();
+                    shown = false;
+                }
+                let (severity, text) = describer.describe(&event);
+                match severity {
+                    Severity::Info => tracing::info!("{text}"),
+                    Severity::Warning => tracing::warn!("{text}"),
+                    Severity::Error => tracing::error!("{text}"),
+                }
+            }
+            Received::Timeout => {
+                next_status = Instant::now() + STATUS_PERIOD;
+                if status_line {
+                    draw_status(&live.read());
+                    shown = true;
+                }
+            }
+            Received::Closed => break,
+        }
+    }
+    if shown {
+        clear_status();
+    }
+}
+
+/// One status line, e.g. `scan 1200 · 12.0 s plant · link up · interlocks active 1 · 1.234 kJ`.
+fn status_text(s: &Status) -> String {
+    let mut text = format!(
+        "scan {} · {:.1} s plant · link {} · interlocks active {} · {:.3} kJ",
+        s.scans,
+        s.plant_time_s,
+        s.link.name(),
+        s.interlocks_active,
+        s.energy_kj
+    );
+    if s.failed_scans > 0 {
+        text.push_str(&format!(" · {} scans with failed requests", s.failed_scans));
+    }
+    if s.events_dropped > 0 {
+        text.push_str(&format!(" · {} events dropped", s.events_dropped));
+    }
+    text
+}
+
+fn draw_status(s: &Status) {
+    let mut err = std::io::stderr().lock();
+    // Best effort: a status line that cannot be drawn is not worth stopping for.
+    let _ = write!(err, "\r\x1b[2K{}", status_text(s));
+    let _ = err.flush();
+}
+
+fn clear_status() {
+    let mut err = std::io::stderr().lock();
+    let _ = write!(err, "\r\x1b[2K");
+    let _ = err.flush();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use runtime::events::LinkState;
+
+    #[test]
+    fn the_status_line_names_what_matters() {
+        let s = Status {
+            scans: 1200,
+            plant_time_s: 12.0,
+            link: LinkState::Lost,
+            interlocks_active: 2,
+            energy_kj: 1.2345,
+            failed_scans: 3,
+            events_dropped: 0,
+        };
+        assert_eq!(
+            status_text(&s),
+            "scan 1200 · 12.0 s plant · link LOST · interlocks active 2 · 1.235 kJ · 3 scans with failed requests"
+        );
+    }
+}
