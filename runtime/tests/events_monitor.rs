@@ -1,0 +1,182 @@
+//! The scan's events ([`runtime::events`]): a lost and restored link, the device's
+//! watchdog and the safe state are told once each, with the failed request named by
+//! function, address range and signals; a full queue drops and counts events; and scans
+//! with the monitor attached allocate nothing, events and drops included.
+//!
+//! On the in-memory register bank of the default map with the virtual clock. This test
+//! binary's counting allocator is its only `unsafe`: it forwards to the system allocator.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use runtime::control::Rule;
+use runtime::control::RuleConfig;
+use runtime::events::{
+    self, Describer, Event, EventReceiver, LinkState, LiveStatus, Monitor, Phase, Received,
+    Severity,
+};
+use runtime::io_map::IoMap;
+use runtime::process::required_signals;
+use runtime::scan::{Clock, ScanConfig, Scanner};
+use runtime::transport::{MemoryBank, TransportError};
+
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocations;
+
+fn map() -> IoMap {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
+    IoMap::load(&path, required_signals(true)).unwrap_or_else(|e| panic!("io_map.toml: {e}"))
+}
+
+fn scanner(map: &IoMap) -> Scanner<Rule> {
+    let config = ScanConfig {
+        clock: Clock::Virtual,
+        ..ScanConfig::default()
+    };
+    Scanner::new(map, Rule::new(RuleConfig::default()), config).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn drain(rx: &EventReceiver) -> Vec<Event> {
+    let mut out = Vec::new();
+    while let Received::Event(e) = rx.next(Duration::ZERO) {
+        out.push(e);
+    }
+    out
+}
+
+fn watchdog_address(map: &IoMap) -> usize {
+    let id = map
+        .signal("watchdog_tripped")
+        .expect("the default map has the watchdog bit");
+    usize::from(map[id].address)
+}
+
+#[test]
+fn every_change_of_state_is_one_event_naming_its_request() {
+    let map = map();
+    let mut bank = MemoryBank::for_map(&map);
+    let mut s = scanner(&map);
+    let (tx, rx) = events::channel(64);
+    let live = Arc::new(LiveStatus::default());
+    s.attach_monitor(Monitor::new(tx, Arc::clone(&live)));
+    let describer = Describer::new(map.clone(), s.image().plan().clone());
+    let watchdog = watchdog_address(&map);
+
+    for _ in 0..10 {
+        s.scan(&mut bank, 0);
+    }
+    bank.set_connected(false);
+    for _ in 0..3 {
+        s.scan(&mut bank, 0);
+    }
+    assert_eq!(live.read().link, LinkState::Lost);
+    bank.set_connected(true);
+    for _ in 0..5 {
+        s.scan(&mut bank, 0);
+    }
+    bank.discrete_inputs_mut()[watchdog] = true;
+    s.scan(&mut bank, 0);
+    s.scan(&mut bank, 0);
+    bank.discrete_inputs_mut()[watchdog] = false;
+    s.scan(&mut bank, 0);
+    s.write_safe_state(&mut bank, 0).expect("the bank confirms");
+    let status = live.read();
+    assert_eq!((status.scans, status.link), (21, LinkState::Up));
+    assert_eq!(status.events_dropped, 0);
+
+    // The interlocks' first trips come in between; the rest is one event per change.
+    let all = drain(&rx);
+    let changes: Vec<Event> = all
+        .iter()
+        .copied()
+        .filter(|e| !matches!(e, Event::InterlockFirstTrip { .. }))
+        .collect();
+    assert_eq!(changes.len(), 6, "{changes:#?}");
+    assert_eq!(changes[0], Event::Connected { scan: 0 });
+    let Event::LinkLost {
+        scan: 10,
+        request: Some(request),
+        connect: None,
+        ..
+    } = changes[1]
+    else {
+        panic!("{:?}", changes[1]);
+    };
+    assert_eq!(request.phase, Phase::Step);
+    assert!(matches!(request.error, TransportError::Disconnected { .. }));
+    let (severity, text) = describer.describe(&changes[1]);
+    assert_eq!(severity, Severity::Error);
+    assert!(text.contains("link lost at scan 10"), "{text}");
+    assert!(
+        text.contains("not connected — request FC 16 WriteMultipleRegisters holding_register"),
+        "{text}"
+    );
+    assert!(text.ends_with("[step]"), "{text}");
+    assert!(
+        matches!(
+            changes[2],
+            Event::LinkRestored {
+                scan: 13,
+                lost_scans: 3,
+                ..
+            }
+        ),
+        "{:?}",
+        changes[2]
+    );
+    assert_eq!(changes[3], Event::WatchdogTripped { scan: 18 });
+    assert_eq!(changes[4], Event::WatchdogCleared { scan: 20 });
+    let Event::SafeState { state, request } = changes[5] else {
+        panic!("{:?}", changes[5]);
+    };
+    assert!(state.is_confirmed() && request.is_none());
+    let tripped: Vec<_> = all
+        .iter()
+        .filter_map(|e| match e {
+            Event::InterlockFirstTrip { interlock, .. } => Some(*interlock),
+            _ => None,
+        })
+        .collect();
+    let mut unique = tripped.clone();
+    unique.dedup();
+    assert_eq!(tripped, unique, "each interlock's first trip only");
+    assert!(
+        tripped.contains(&runtime::control::InterlockId::DeviceWatchdogTripped),
+        "{tripped:?}"
+    );
+    for e in &all {
+        assert!(!describer.describe(e).1.is_empty());
+    }
+}
+
+#[test]
+fn a_full_queue_drops_and_counts_and_scans_allocate_nothing() {
+    let map = map();
+    let mut bank = MemoryBank::for_map(&map);
+    let mut s = scanner(&map);
+    // Room for two events: the rest of the 2 × 50 link changes below are dropped.
+    let (tx, rx) = events::channel(2);
+    let live = Arc::new(LiveStatus::default());
+    s.attach_monitor(Monitor::new(tx, Arc::clone(&live)));
+    let watchdog = watchdog_address(&map);
+    let n = allocations(|| {
+        for k in 0..3000u32 {
+            if k % 60 == 30 {
+                bank.set_connected(false);
+            }
+            if k % 60 == 35 {
+                bank.set_connected(true);
+            }
+            bank.discrete_inputs_mut()[watchdog] = k % 100 == 50;
+            s.scan(&mut bank, u64::from(k));
+        }
+    });
+    assert_eq!(n, 0, "allocations in 3000 scans with events");
+    let report = s.report(&bank, Default::default());
+    assert!(report.events_dropped > 100, "{}", report.events_dropped);
+    assert_eq!(live.read().events_dropped, report.events_dropped);
+    assert_eq!(drain(&rx).len(), 2);
+    assert_eq!(report.comm_lost_cycles, 50 * 5);
+    assert_eq!(report.failures.not_connected, report.failed_requests);
+}
