@@ -26,6 +26,11 @@
 //! is reported to the controller as not good (no learning from it), and the cycle is counted
 //! in `comm_lost_cycles`.
 //!
+//! Events: with a [`crate::events::Monitor`] attached ([`Scanner::attach_monitor`]) each
+//! scan compares its link, failed requests, the device's watchdog and the interlocks' trips
+//! with the scan before and queues a `Copy` event on a change (no allocation, no logging);
+//! the report counts good scans, scans with a failed request and the failures by kind.
+//!
 //! End of a run: every output is commanded off and written once; whether the device
 //! confirmed that write is [`RunReport::safe_state`]. When it did not, the actuators are
 //! where the last confirmed write left them until the device's own watchdog acts.
