@@ -180,3 +180,52 @@ fn a_full_queue_drops_and_counts_and_scans_allocate_nothing() {
     assert_eq!(report.comm_lost_cycles, 50 * 5);
     assert_eq!(report.failures.not_connected, report.failed_requests);
 }
+
+#[test]
+fn a_read_refused_across_a_gap_hints_at_max_gap() {
+    let text = r#"
+[device]
+host = "127.0.0.1"
+port = 5020
+unit_id = 1
+timeout_ms = 100
+
+[[signal]]
+name = "level_a"
+table = "input_register"
+address = 0
+type = "u16"
+
+[[signal]]
+name = "level_b"
+table = "input_register"
+address = 3
+type = "u16"
+"#;
+    let map = IoMap::parse("gap.toml", text, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let plan = runtime::plan::Plan::new(&map, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let describer = Describer::new(map, plan);
+    let refused = |code| Event::RequestsFailing {
+        scan: 0,
+        request: runtime::events::RequestFailure {
+            phase: Phase::Read,
+            index: 0,
+            error: TransportError::Exception {
+                function: runtime::transport::FunctionCode::ReadInputRegisters,
+                code,
+            },
+        },
+    };
+    use runtime::transport::ExceptionCode;
+    let (severity, text) = describer.describe(&refused(ExceptionCode::IllegalDataAddress));
+    assert_eq!(severity, Severity::Warning);
+    assert_eq!(
+        text,
+        "request failed at scan 0 (the device answers): ReadInputRegisters: device exception \
+         0x02 IllegalDataAddress — request FC 4 ReadInputRegisters input_register 0..=3 \
+         [level_a, level_b] (the read bridges unmapped addresses: set [device] max_gap = 0 \
+         for a device that refuses them)"
+    );
+    let (_, text) = describer.describe(&refused(ExceptionCode::ServerDeviceBusy));
+    assert!(!text.contains("max_gap"), "{text}");
+}

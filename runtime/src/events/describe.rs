@@ -1,10 +1,14 @@
 //! The events as text, for a thread outside the scan (this side allocates). A failed
 //! request is named by function code, table, address range (0-based protocol addresses)
 //! and the map's signals it serves, so the engineer sees which registers the device
-//! refused or never answered.
+//! refused or never answered. A read refused with IllegalDataAddress (Modbus Application
+//! Protocol Specification V1.1b3 section 7, code 0x02) that bridges unmapped addresses gets
+//! the hint that many devices refuse those (`[device] max_gap = 0`).
 
 use crate::io_map::IoMap;
+use crate::modbus::ExceptionCode;
 use crate::plan::{Plan, Request};
+use crate::transport::TransportError;
 
 use super::{Event, Phase, RequestFailure};
 
@@ -63,9 +67,49 @@ impl Describer {
         )
     }
 
+    /// Whether the read of `failure` spans addresses no signal of the map covers.
+    fn bridges_gaps(&self, failure: &RequestFailure) -> bool {
+        let Some(r) = self.plan.reads().get(usize::from(failure.index)) else {
+            return false;
+        };
+        let covered: u32 = self
+            .plan
+            .members(r)
+            .iter()
+            .filter_map(|&id| self.map.get(id))
+            .map(|s| {
+                if s.table.is_bit() {
+                    1
+                } else {
+                    u32::from(s.data_type.width())
+                }
+            })
+            .sum();
+        covered < u32::from(r.quantity)
+    }
+
+    /// A failed request with its cause and, where one applies, a hint.
+    fn failed(&self, f: &RequestFailure) -> String {
+        let mut text = format!("{} — request {}", f.error, self.request(f));
+        let refused_address = matches!(
+            f.error,
+            TransportError::Exception {
+                code: ExceptionCode::IllegalDataAddress,
+                ..
+            }
+        );
+        if f.phase == Phase::Read && refused_address && self.bridges_gaps(f) {
+            text.push_str(
+                " (the read bridges unmapped addresses: set [device] max_gap = 0 for a \
+                 device that refuses them)",
+            );
+        }
+        text
+    }
+
     /// One line for `event`, with its severity.
     pub fn describe(&self, event: &Event) -> (Severity, String) {
-        let failed = |f: &RequestFailure| format!("{} — request {}", f.error, self.request(f));
+        let failed = |f: &RequestFailure| self.failed(f);
         match *event {
             Event::Connected { scan } => (
                 Severity::Info,
