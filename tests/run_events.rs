@@ -7,21 +7,13 @@
 
 mod common;
 
-use std::net::TcpListener;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, free_port, run_rule};
 
 fn run(addr: &str, report: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ecoscan"))
-        .args(["run", "--quiet", "--map"])
-        .arg(io_map_path())
-        .args(["--device", addr, "--controller", "rule"])
-        .args(["--duration", "2", "--speed", "1000", "--report"])
-        .arg(report)
-        .output()
-        .expect("ecoscan run")
+    run_rule(addr, "2", report)
 }
 
 fn report_json(report: &Path) -> serde_json::Value {
@@ -40,11 +32,7 @@ fn a_device_that_is_not_running_is_named_and_fails_the_run() {
     let dir = temp_dir("events-refused");
     let report = dir.join("report.json");
     // A port nothing listens on.
-    let port = TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("a free port")
-        .port();
-    let out = run(&format!("127.0.0.1:{port}"), &report);
+    let out = run(&format!("127.0.0.1:{}", free_port()), &report);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(

@@ -4,21 +4,13 @@
 
 mod common;
 
-use std::net::TcpListener;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, free_port, run_rule};
 
 fn run(addr: &str, report: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ecoscan"))
-        .args(["run", "--map"])
-        .arg(io_map_path())
-        .args(["--device", addr, "--controller", "rule"])
-        .args(["--duration", "1", "--speed", "1000", "--report"])
-        .arg(report)
-        .output()
-        .expect("ecoscan run")
+    run_rule(addr, "1", report)
 }
 
 fn safe_state(report: &Path) -> serde_json::Value {
@@ -34,11 +26,7 @@ fn a_safe_state_the_device_did_not_confirm_fails_the_run() {
     let report = dir.join("report.json");
 
     // A port nothing listens on: every request fails, the final safe-state write too.
-    let port = TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("a free port")
-        .port();
-    let out = run(&format!("127.0.0.1:{port}"), &report);
+    let out = run(&format!("127.0.0.1:{}", free_port()), &report);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(

@@ -3,8 +3,8 @@
 
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
-use std::path::PathBuf;
-use std::process::{Child, ChildStdout, Command, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, Output, Stdio};
 
 /// `ecoscan sim` running as a child process on a kernel-chosen loopback port.
 /// Killed on drop, so no test leaves a simulator behind.
@@ -96,4 +96,25 @@ impl Drop for SimProcess {
 /// The repository's io_map.toml.
 pub fn io_map_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("io_map.toml")
+}
+
+/// A loopback port nothing listens on (bound by the kernel, then released).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
+}
+
+/// `ecoscan run --quiet` of the `rule` controller against `addr` for `duration_s` plant
+/// seconds at speed 1000, writing its report to `report`.
+pub fn run_rule(addr: &str, duration_s: &str, report: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ecoscan"))
+        .args(["run", "--quiet", "--map"])
+        .arg(io_map_path())
+        .args(["--device", addr, "--controller", "rule"])
+        .args(["--duration", duration_s, "--speed", "1000", "--report"])
+        .arg(report)
+        .output()
+        .expect("ecoscan run")
 }
