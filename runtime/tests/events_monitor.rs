@@ -229,3 +229,64 @@ type = "u16"
     let (_, text) = describer.describe(&refused(ExceptionCode::ServerDeviceBusy));
     assert!(!text.contains("max_gap"), "{text}");
 }
+
+#[test]
+fn the_verdict_names_each_way_a_run_fails() {
+    use runtime::events::RunProblem;
+    let map = map();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let run = |bank: &mut MemoryBank| {
+        let config = ScanConfig {
+            clock: Clock::Virtual,
+            duration_s: Some(1.0),
+            ..ScanConfig::default()
+        };
+        let mut s = Scanner::new(&map, Rule::new(RuleConfig::default()), config)
+            .unwrap_or_else(|e| panic!("{e}"));
+        s.run(bank, &stop)
+    };
+    // A device that answers everything: no problem.
+    let mut bank = MemoryBank::for_map(&map);
+    let good = run(&mut bank);
+    assert!(good.good_scans > 0, "{}", good.good_scans);
+    assert_eq!(good.problems(), []);
+
+    // Holding registers end before the step register: the step write is refused on every
+    // scan (and the scans are good otherwise).
+    let (c, d, i) = (
+        bank.coils().len(),
+        bank.discrete_inputs().len(),
+        bank.input_registers().len(),
+    );
+    let step = map
+        .signal("step")
+        .expect("the default map has a step register");
+    let mut short = MemoryBank::new(c, d, i, usize::from(map[step].address));
+    let refused = run(&mut short);
+    assert!(refused.good_scans > 0);
+    let problems = refused.problems();
+    assert_eq!(problems.len(), 1, "{problems:?}");
+    assert!(matches!(
+        problems[0],
+        RunProblem::RequestFailedEveryScan { scans: 100, .. }
+    ));
+    assert_eq!(
+        problems[0].to_string(),
+        "a request failed on every scan (100 of 100; failed requests: 100 exception 0x02 \
+         IllegalDataAddress)"
+    );
+
+    // No link at all: no good scan, every request failed, the safe state not confirmed.
+    bank.set_connected(false);
+    let lost = run(&mut bank);
+    let text: Vec<String> = lost.problems().iter().map(ToString::to_string).collect();
+    assert_eq!(
+        text,
+        [
+            "no scan was good (0 of 100; 100 lost communication)",
+            "a request failed on every scan (100 of 100; failed requests: 502 not connected)",
+            "safe state NOT confirmed — the device's watchdog must act \
+             (WriteMultipleCoils: not connected)",
+        ]
+    );
+}

@@ -3,7 +3,7 @@
 //! and the map's signals it serves, so the engineer sees which registers the device
 //! refused or never answered. A read refused with IllegalDataAddress (Modbus Application
 //! Protocol Specification V1.1b3 section 7, code 0x02) that bridges unmapped addresses gets
-//! the hint that many devices refuse those (`[device] max_gap = 0`).
+//! the hint that many devices refuse those (`[device] max_gap = 0`). Nothing here panics.
 
 use crate::io_map::IoMap;
 use crate::modbus::ExceptionCode;

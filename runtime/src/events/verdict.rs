@@ -1,7 +1,7 @@
 //! What makes a run a failure, from its report: a run that never had a good scan, one in
 //! which a request failed on every scan, or one whose final safe state the device did not
 //! confirm has not done its job, whatever else it counted. `ecoscan run` exits non-zero with
-//! these, each saying which.
+//! these, each saying which. Nothing here panics.
 
 use crate::scan::{RunReport, SafeState};
 use crate::transport::{ConnectFailure, FailureCounts};
