@@ -150,7 +150,7 @@ mod tests {
             plant_time_s: 12.0,
             link: LinkState::Lost,
             interlocks_active: 2,
-            energy_kj: 1.2345,
+            energy_kj: 1.2346,
             failed_scans: 3,
             events_dropped: 0,
         };
