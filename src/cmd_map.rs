@@ -5,13 +5,14 @@ use std::path::PathBuf;
 
 use anyhow::anyhow;
 use clap::Subcommand;
-use runtime::io_map::{IoMap, register_table, register_table_csv};
+use runtime::io_map::{IoMap, plant_listing, register_table, register_table_csv};
 
 /// Subcommands of `ecoscan map`.
 #[derive(Debug, Subcommand)]
 pub enum MapCommand {
     /// Validate FILE against the schema and the control program's needs; exit non-zero
-    /// with every error (file, line, key) when it is not valid.
+    /// with every error (file, line, key) when it is not valid, else print the plant the
+    /// control program will know (`[plant]`, defaults filled in, with units).
     Check {
         /// The io_map.toml to check.
         file: PathBuf,
@@ -37,6 +38,7 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
                 map.len(),
                 map.device().socket_addr()
             );
+            print!("{}", plant_listing(map.plant()));
         }
         MapCommand::Table { file, csv } => {
             let map = load(&file)?;

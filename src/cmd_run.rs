@@ -92,7 +92,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if let Some(addr) = args.device {
         map.set_device_addr(addr);
     }
-    let plant = PlantConstants::default();
+    let plant = *map.plant();
     if args.retain.is_some() && args.controller != ControllerKind::Learner {
         bail!(
             "--retain: only the learner controller has weights to retain, not {}",

@@ -15,9 +15,9 @@ use runtime::scan::Scanner;
 #[test]
 fn measured_cycles_match_the_simulator() {
     let config = TrainConfig::default();
-    let cfg = scan_config(&config);
     let map_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("io_map.toml");
     let map = load_map(&map_path).expect("map");
+    let cfg = scan_config(&config, &map);
     let mut scenario = Scenario::nominal();
     scenario.params.step_s = config.scan.device_step_s;
     let device = Device::new(&scenario, DeviceConfig::for_clock(ClockMode::Lockstep));

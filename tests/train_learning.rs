@@ -70,8 +70,8 @@ fn same_seeds_same_results() {
         assert_eq!((x.controller, x.seed), (y.controller, y.seed));
         assert_eq!(x.lines, y.lines, "{} seed {}", x.controller, x.seed);
     }
-    let sa = serde_json::to_string(&summarize(&a, &o, 3)).expect("json");
-    let sb = serde_json::to_string(&summarize(&b, &o, 3)).expect("json");
+    let sa = serde_json::to_string(&summarize(&a, &o, 3, map.plant())).expect("json");
+    let sb = serde_json::to_string(&summarize(&b, &o, 3, map.plant())).expect("json");
     assert_eq!(sa, sb);
 }
 
@@ -83,7 +83,7 @@ fn same_seeds_same_results() {
 fn baselines_sit_at_the_limit_on_the_nominal_plant() {
     let o = options(100, 1);
     let results = run_jobs(&map(), &o).expect("runs");
-    let s = summarize(&results, &o, 1);
+    let s = summarize(&results, &o, 1, map().plant());
     assert!(
         (s.paper_baseline_vs_limit - 1.0).abs() < 0.01,
         "{}",
@@ -124,7 +124,7 @@ fn baselines_sit_at_the_limit_on_the_nominal_plant() {
 fn full_run_meets_the_nominal_targets() {
     let o = options(450, 10);
     let results = run_jobs(&map(), &o).expect("runs");
-    let s = summarize(&results, &o, 10);
+    let s = summarize(&results, &o, 10, map().plant());
     assert!(s.energy_vs_limit <= 1.05, "{}", s.energy_vs_limit);
     assert!(
         s.energy_reduction_vs_rule_pct >= -3.0,
@@ -152,7 +152,7 @@ fn full_drift_run_meets_the_drift_target() {
     o.scenario = TrainScenario::drift(450, o.config.scan.episode_s);
     o.episodes = 600;
     let results = run_jobs(&map(), &o).expect("runs");
-    let s = summarize(&results, &o, 10);
+    let s = summarize(&results, &o, 10, map().plant());
     assert!(
         s.resettled_episodes_after_change.is_some_and(|e| e <= 100),
         "{:?}",

@@ -22,8 +22,8 @@ const SEED: u64 = 3;
 #[test]
 fn in_process_and_tcp_lockstep_give_identical_episodes() {
     let config = TrainConfig::default();
-    let cfg = scan_config(&config);
     let map_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("io_map.toml");
+    let cfg = scan_config(&config, &load_map(&map_path).expect("map"));
 
     let mut scenario = Scenario::nominal();
     scenario.params.step_s = config.scan.device_step_s;

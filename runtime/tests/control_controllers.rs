@@ -278,3 +278,41 @@ fn a_cycle_ended_by_an_interlock_is_marked_cut_short() {
         assert_eq!(c.cut_short, cut, "{c:?}");
     }
 }
+
+/// The plant the map's `[plant]` section describes is the plant `rule` is tuned from: a
+/// shorter pump 1 fill time and a slower belt change its decision on the same inputs.
+#[test]
+fn a_changed_plant_constant_in_the_map_changes_what_rule_does() {
+    let base = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/valid.toml"),
+    )
+    .expect("corpus base");
+    let decide = |plant_text: &str| {
+        let text = format!("{base}\n{plant_text}");
+        let map = runtime::io_map::IoMap::parse("plant.toml", &text, &[]).expect("valid map");
+        let mut rule = ControllerKind::Rule.build(map.plant(), 0).expect("builds");
+        rule.decide(
+            &inputs(55.0, 55.0, (false, false), (false, false)),
+            0.0,
+            None,
+        )
+    };
+    assert_eq!(
+        decide(""),
+        Action {
+            vacuum_pump_1_priming_s: 4.575,
+            vacuum_pump_2_priming_s: 9.5,
+            belt_conveyor_rpm: 1850.0,
+            vibration_conveyor_on: true,
+        }
+    );
+    assert_eq!(
+        decide("[plant.belt_conveyor]\nmax_rpm = 1500\n[plant.vacuum_pump_1]\nfull_after_s = 3.2"),
+        Action {
+            vacuum_pump_1_priming_s: 3.2,
+            vacuum_pump_2_priming_s: 9.5,
+            belt_conveyor_rpm: 1500.0,
+            vibration_conveyor_on: true,
+        }
+    );
+}

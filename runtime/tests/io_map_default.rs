@@ -113,3 +113,9 @@ fn default_map_satisfies_a_typical_requirement_list() {
         panic!("{e}");
     }
 }
+
+#[test]
+fn default_maps_plant_is_the_lab_plant() {
+    // The shipped `[plant]` writes out every default: the figures stay bit-identical.
+    assert_eq!(*load().plant(), runtime::io_map::PlantConstants::default());
+}

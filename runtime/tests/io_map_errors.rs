@@ -39,7 +39,7 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "unknown_top_key.toml",
-        r#"unknown_top_key.toml:1: key "version": unknown key; expected device or signal"#,
+        r#"unknown_top_key.toml:1: key "version": unknown key; expected one of device, plant, signal"#,
     ),
     (
         "wrong_type.toml",
@@ -296,4 +296,128 @@ fn an_unreadable_file_is_named() {
     );
     assert_eq!(e.0.len(), 1);
     assert_eq!(e.0[0].line, 0);
+}
+
+/// `valid.toml` with `plant` appended after a blank line: the line of its first line is
+/// `valid.toml`'s line count + 2.
+fn with_plant(plant: &str) -> (String, usize) {
+    let base = text("valid.toml");
+    (format!("{base}\n{plant}"), base.lines().count() + 2)
+}
+
+#[test]
+fn bad_plant_values_are_refused_with_file_line_key() {
+    // (the `[plant…]` text, its error's line counted from the text's first line, message
+    // after "plant.toml:LINE: ").
+    let cases: &[(&str, usize, &str)] = &[
+        (
+            "[plant]\nbuffer_volume_l = 0.0",
+            1,
+            r#"[plant]: key "buffer_volume_l": must be finite and above 0, got 0"#,
+        ),
+        (
+            "[plant]\nmini_hopper_volume_l = -9.1",
+            1,
+            r#"[plant]: key "mini_hopper_volume_l": must be finite and above 0, got -9.1"#,
+        ),
+        (
+            "[plant]\nbulk_density_kg_per_l = nan",
+            1,
+            r#"[plant]: key "bulk_density_kg_per_l": must be finite and above 0, got NaN"#,
+        ),
+        (
+            "[plant]\nbuffer_full_switch_pct = 100.0",
+            1,
+            r#"[plant]: key "buffer_full_switch_pct": must be finite and between 0 and 100 %, got 100"#,
+        ),
+        (
+            "[plant]\nbuffer_empty_switch_pct = 85",
+            0,
+            r#"[plant]: key "buffer_full_switch_pct": 80 is not above buffer_empty_switch_pct 85"#,
+        ),
+        (
+            "[plant]\ndischarge_s = -0.5",
+            1,
+            r#"[plant]: key "discharge_s": must be finite and at least 0, got -0.5"#,
+        ),
+        (
+            "[plant]\nvibration_conveyor_l_per_s = \"0.4\"",
+            1,
+            r#"[plant]: key "vibration_conveyor_l_per_s": wrong type: string "0.4", expected a number"#,
+        ),
+        (
+            "[plant]\nbuffer_volume = 17.42",
+            1,
+            r#"[plant]: key "buffer_volume": unknown key; expected one of buffer_volume_l, buffer_full_switch_pct, buffer_empty_switch_pct, mini_hopper_volume_l, bulk_density_kg_per_l, vibration_conveyor_l_per_s, discharge_s, belt_conveyor, vacuum_pump_1, vacuum_pump_2"#,
+        ),
+        (
+            "[plant.belt_conveyor]\nmin_rpm = 450\nmax_rpm = 400",
+            2,
+            r#"[plant.belt_conveyor]: key "max_rpm": 400 is not above min_rpm 450"#,
+        ),
+        (
+            "[plant.belt_conveyor]\nmax_power_w = inf",
+            1,
+            r#"[plant.belt_conveyor]: key "max_power_w": must be finite and above 0, got inf"#,
+        ),
+        (
+            "[plant.vacuum_pump_1]\nflow_margin = 0.9",
+            1,
+            r#"[plant.vacuum_pump_1]: key "flow_margin": must be finite and at least 1, got 0.9"#,
+        ),
+        (
+            "[plant.vacuum_pump_2]\nfull_after_s = 0.5",
+            1,
+            r#"[plant.vacuum_pump_2]: key "full_after_s": 0.5 is not above evacuation_s 0.979"#,
+        ),
+        (
+            "[plant.vacuum_pump_2]\ncapacity_litres = 3.5",
+            1,
+            r#"[plant.vacuum_pump_2]: key "capacity_litres": unknown key; expected one of evacuation_s, average_flow_l_per_s, full_after_s, capacity_l, flow_margin, max_on_s"#,
+        ),
+    ];
+    let mut wrong = Vec::new();
+    for &(plant, offset, expected) in cases {
+        let (t, first) = with_plant(plant);
+        let expected = format!("plant.toml:{}: {expected}", first + offset);
+        let got: Vec<String> = match IoMap::parse("plant.toml", &t, &[]) {
+            Ok(_) => Vec::new(),
+            Err(e) => e.0.iter().map(ToString::to_string).collect(),
+        };
+        if got != [expected.clone()] {
+            wrong.push(format!(
+                "{plant:?}:\n  expected {expected:?}\n  got      {got:?}"
+            ));
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}
+
+#[test]
+fn a_plant_section_sets_what_it_names_and_defaults_the_rest() {
+    use runtime::io_map::PlantConstants;
+    let (t, _) = with_plant(
+        "[plant]\nbuffer_volume_l = 30\n[plant.vacuum_pump_2]\nmax_on_s = 12.5\n[plant.belt_conveyor]\nl_per_min_per_rpm = 0.02",
+    );
+    let map = IoMap::parse("plant.toml", &t, &[]).expect("valid");
+    let mut want = PlantConstants {
+        buffer_volume_l: 30.0,
+        ..PlantConstants::default()
+    };
+    want.vacuum_pump_2.max_on_s = 12.5;
+    want.belt_conveyor.l_per_min_per_rpm = 0.02;
+    assert_eq!(*map.plant(), want);
+    let plain = IoMap::parse("valid.toml", &text("valid.toml"), &[]).expect("valid");
+    assert_eq!(*plain.plant(), PlantConstants::default());
+}
+
+#[test]
+fn the_plant_listing_reads_back_as_the_same_plant() {
+    use runtime::io_map::{PlantConstants, plant_listing};
+    let mut plant = PlantConstants::default();
+    plant.vacuum_pump_1.evacuation_s = 0.1 + 0.2;
+    plant.belt_conveyor.max_rpm = 1500.0;
+    let (t, _) = with_plant(&plant_listing(&plant));
+    let map = IoMap::parse("listing.toml", &t, &[]).expect("the listing is a valid [plant]");
+    assert_eq!(*map.plant(), plant);
 }

@@ -46,7 +46,7 @@ use ecoscan::train::TrainScan;
 use indicatif::{ProgressBar, ProgressStyle};
 use plant_sim::plant::EnergyLimit;
 use plant_sim::scenario::Scenario;
-use runtime::control::{ControlConfig, ControllerKind, PlantConstants};
+use runtime::control::{ControlConfig, ControllerKind};
 use runtime::io_map::IoMap;
 use runtime::process::required_signals;
 use runtime::scan::{Clock, RunReport, ScanConfig, Scanner};
@@ -255,7 +255,7 @@ fn lockstep_phase(
     // keeps a busy machine's scheduling hiccup from being a comm loss.
     tcp.timeout = tcp.timeout.max(Duration::from_secs(1));
     let mut transport = ModbusTcp::new(tcp).context("cannot start the Modbus TCP client")?;
-    let plant = PlantConstants::default();
+    let plant = *map.plant();
     let controller = kind.build(&plant, 0)?;
     let config = ScanConfig {
         plant_cycle_s: cycle_s,
@@ -370,7 +370,7 @@ fn realtime_phase(
     );
     let mut map = map.clone();
     map.set_device_addr(sim.addr());
-    let plant = PlantConstants::default();
+    let plant = *map.plant();
     let controller = kind.build(&plant, 0)?;
     let plant_s = args.realtime_s * args.speed;
     let config = ScanConfig {

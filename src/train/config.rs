@@ -51,32 +51,28 @@ pub struct TrainConfig {
 }
 
 /// The longest priming time the control program accepts per pump (`[priming]`): the
-/// setpoint ranges `0..=max` the learner is told about.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// setpoint ranges `0..=max` the learner is told about. An absent key keeps the map's
+/// `[plant.vacuum_pump_N] max_on_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainPriming {
     /// Vacuum pump 1 (s).
-    pub vacuum_pump_1_max_s: f64,
+    pub vacuum_pump_1_max_s: Option<f64>,
     /// Vacuum pump 2 (s).
-    pub vacuum_pump_2_max_s: f64,
-}
-
-impl Default for TrainPriming {
-    fn default() -> Self {
-        let p = PlantConstants::default();
-        TrainPriming {
-            vacuum_pump_1_max_s: p.vacuum_pump_1.max_on_s,
-            vacuum_pump_2_max_s: p.vacuum_pump_2.max_on_s,
-        }
-    }
+    pub vacuum_pump_2_max_s: Option<f64>,
 }
 
 impl TrainConfig {
-    /// The plant as the control program knows it, with this config's priming ranges.
-    pub fn plant(&self) -> PlantConstants {
-        let mut p = PlantConstants::default();
-        p.vacuum_pump_1.max_on_s = self.priming.vacuum_pump_1_max_s;
-        p.vacuum_pump_2.max_on_s = self.priming.vacuum_pump_2_max_s;
+    /// The plant as the control program knows it: the map's, with this config's priming
+    /// ranges where it sets them.
+    pub fn plant(&self, map: &PlantConstants) -> PlantConstants {
+        let mut p = *map;
+        if let Some(max) = self.priming.vacuum_pump_1_max_s {
+            p.vacuum_pump_1.max_on_s = max;
+        }
+        if let Some(max) = self.priming.vacuum_pump_2_max_s {
+            p.vacuum_pump_2.max_on_s = max;
+        }
         p
     }
 
@@ -93,7 +89,9 @@ impl TrainConfig {
             ("priming.vacuum_pump_1_max_s", c.priming.vacuum_pump_1_max_s),
             ("priming.vacuum_pump_2_max_s", c.priming.vacuum_pump_2_max_s),
         ] {
-            if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0 && v <= 3600.0)
+            {
                 anyhow::bail!("{}: {key} = {v}: must be in (0, 3600] s", path.display());
             }
         }

@@ -116,7 +116,7 @@ fn lines_of(
 pub fn run_jobs(map: &IoMap, o: &TrainOptions) -> anyhow::Result<Vec<JobResult>> {
     let mut scenario = o.scenario.scenario.clone();
     scenario.params.step_s = o.config.scan.device_step_s;
-    let cfg = scan_config(&o.config);
+    let cfg = scan_config(&o.config, map);
     // Stock is valued at the plant of time 0 throughout (a drift does not revalue it).
     let values = StageValues::of(&OperatingPoint::initial(&scenario).limit(scenario.count_air));
     let jobs: Vec<(ControllerKind, u32)> = ControllerKind::ALL
@@ -183,7 +183,7 @@ fn run_job(
 ) -> anyhow::Result<JobResult> {
     let mut sc = scenario.clone();
     sc.seed = u64::from(seed);
-    let plant = o.config.plant();
+    let plant = o.config.plant(map.plant());
     let controller = kind.name();
     if kind != ControllerKind::Learner {
         let c = kind.build(&plant, u64::from(seed))?;

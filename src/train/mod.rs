@@ -63,7 +63,7 @@ pub fn load_map(path: &Path) -> anyhow::Result<IoMap> {
 }
 
 /// The scan configuration of a train config.
-pub fn scan_config(c: &TrainConfig) -> ScanConfig {
+pub fn scan_config(c: &TrainConfig, map: &IoMap) -> ScanConfig {
     ScanConfig {
         plant_cycle_s: c.scan.cycle_s,
         device_step_s: c.scan.device_step_s,
@@ -71,7 +71,7 @@ pub fn scan_config(c: &TrainConfig) -> ScanConfig {
         episode_s: c.scan.episode_s,
         control: ControlConfig {
             decision_period_s: c.scan.decision_period_s,
-            plant: c.plant(),
+            plant: c.plant(map.plant()),
             ..ControlConfig::default()
         },
         ..ScanConfig::default()
@@ -104,7 +104,7 @@ pub fn train_scenario(
     }
     let results = run_jobs(map, o)?;
     write_csv(&out.join(format!("{prefix}episodes.csv")), &results)?;
-    let summary = summarize(&results, o, o.seeds);
+    let summary = summarize(&results, o, o.seeds, map.plant());
     if plots {
         plot::figures(out, prefix, &results, &summary)?;
     }

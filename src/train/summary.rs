@@ -4,6 +4,7 @@
 
 use std::ops::RangeInclusive;
 
+use runtime::control::PlantConstants;
 use serde::Serialize;
 
 use super::jobs::{EpisodeLine, JobResult, per_episode};
@@ -222,7 +223,12 @@ fn learned_rolling_j_per_l(results: &[JobResult], from: u32) -> Vec<(u32, f64)> 
 }
 
 /// The summary of one scenario's results.
-pub fn summarize(results: &[JobResult], o: &TrainOptions, seeds: u32) -> ScenarioSummary {
+pub fn summarize(
+    results: &[JobResult],
+    o: &TrainOptions,
+    seeds: u32,
+    map_plant: &PlantConstants,
+) -> ScenarioSummary {
     let episodes = o.episodes;
     let first_window = episodes.saturating_sub(WINDOW as u32) + 1;
     let window = first_window..=episodes;
@@ -234,7 +240,7 @@ pub fn summarize(results: &[JobResult], o: &TrainOptions, seeds: u32) -> Scenari
     let limit_j_per_l = end.limit(sc.count_air).total_j_per_l();
     let initial_limit_kj =
         start.kj_per_episode(start.limit(sc.count_air).total_j_per_l(), episode_s);
-    let plant = o.config.plant();
+    let plant = o.config.plant(map_plant);
     let attainable = end.attainable_j_per_l(
         sc.count_air,
         [plant.vacuum_pump_1.max_on_s, plant.vacuum_pump_2.max_on_s],

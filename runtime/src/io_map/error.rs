@@ -134,6 +134,24 @@ pub enum MapErrorKind {
     /// `offset`, `min` or `max` non-finite.
     #[error("must be finite, got {0}")]
     NotFinite(f64),
+    /// A `[plant]` number outside what its key accepts.
+    #[error("must be {expected}, got {value}")]
+    BadReal {
+        /// The value given.
+        value: f64,
+        /// What the key accepts.
+        expected: &'static str,
+    },
+    /// A `[plant]` number not above the key of its section it must exceed.
+    #[error("{value} is not above {other} {other_value}")]
+    NotAbove {
+        /// The value given.
+        value: f64,
+        /// The key it must exceed.
+        other: &'static str,
+        /// That key's value (given or default).
+        other_value: f64,
+    },
     /// `max` not above `min`.
     #[error("{max} is not above min {min}")]
     EmptyRange {
@@ -174,7 +192,8 @@ pub struct MapError {
     pub file: String,
     /// 1-based line, 0 if the error has no line (e.g. the file cannot be read).
     pub line: usize,
-    /// `[device]`, `signal "name"`, `signal #N` (1-based, when the name is unusable) or empty.
+    /// `[device]`, `[plant]`, `[plant.belt_conveyor]` …, `signal "name"`, `signal #N`
+    /// (1-based, when the name is unusable) or empty.
     pub subject: String,
     /// The key, empty if none.
     pub key: String,

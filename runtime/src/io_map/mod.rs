@@ -21,6 +21,18 @@
 //!   [`DEFAULT_RECONNECT_BASE_MS`] and [`DEFAULT_RECONNECT_CAP_MS`], base ≤ cap): the capped
 //!   exponential backoff between reconnect attempts.
 //!
+//! `[plant]` (optional, every key optional): what the control program, the interlocks and
+//! `rule` know of the plant ([`PlantConstants`]); an absent key is the lab plant's figure
+//! (paper section 5, Table 1). Every key is a number whose name ends in its unit:
+//! `buffer_volume_l`, `buffer_empty_switch_pct` and `buffer_full_switch_pct` (of the buffer
+//! volume, in (0, 100), full above empty), `mini_hopper_volume_l`, `bulk_density_kg_per_l`,
+//! `vibration_conveyor_l_per_s`, `discharge_s` (at least 0). `[plant.belt_conveyor]`:
+//! `min_rpm`, `max_rpm` (above `min_rpm`), `l_per_min_per_rpm`, `min_power_w`,
+//! `max_power_w`. `[plant.vacuum_pump_1]` and `[plant.vacuum_pump_2]`: `evacuation_s`,
+//! `average_flow_l_per_s`, `full_after_s` (above `evacuation_s`), `capacity_l`,
+//! `flow_margin` (a factor, at least 1), `max_on_s`. Every other key is finite and above 0.
+//! [`plant_listing`] prints the section with the units.
+//!
 //! `[[signal]]`: `name` (`[a-z][a-z0-9_]*`, at most 64 bytes), `table` (`coil`,
 //! `discrete_input`, `input_register`, `holding_register`), `address` (0-based protocol
 //! address, Modbus Application Protocol Specification V1.1b3 section 4.4), `type` (`bool`,
@@ -58,6 +70,7 @@
 //! | module | does |
 //! |---|---|
 //! | `types` | the validated forms: [`Signal`], [`Device`], [`DataType`], [`Access`], [`Required`] |
+//! | `plant` | `[plant]`: [`PlantConstants`] and its defaults, the key table, [`plant_listing`] |
 //! | `error` | [`MapErrorKind`], [`MapError`] (the one message format), [`MapErrors`] |
 //! | `raw` | stage 1: the serde mirror of the file |
 //! | `position` | the one line counter; key and section of a serde-stage error |
@@ -73,6 +86,7 @@ use std::ops::Index;
 use std::path::Path;
 
 mod error;
+mod plant;
 mod position;
 mod raw;
 mod table;
@@ -82,6 +96,7 @@ mod wire;
 
 pub use crate::modbus::{Table, notation};
 pub use error::{MapError, MapErrorKind, MapErrors};
+pub use plant::{BeltConstants, PlantConstants, PumpConstants, plant_listing};
 pub use table::{register_table, register_table_csv};
 pub use types::{
     Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
@@ -97,6 +112,7 @@ use validate::Validator;
 pub struct IoMap {
     file: String,
     device: Device,
+    plant: PlantConstants,
     signals: Vec<Signal>,
 }
 
@@ -135,6 +151,11 @@ impl IoMap {
     /// The `[device]` section.
     pub fn device(&self) -> &Device {
         &self.device
+    }
+
+    /// The `[plant]` section: the lab plant's figures where the file sets none.
+    pub fn plant(&self) -> &PlantConstants {
+        &self.plant
     }
 
     /// Replace the device address (e.g. from `--device HOST:PORT`), keeping the rest.

@@ -123,7 +123,7 @@ fn key_before(text: &str, offset: usize) -> String {
     key.trim_matches('"').to_string()
 }
 
-/// `[device]`, `signal "name"` or `signal #N` for the section containing line `line`.
+/// `[device]`, `[plant…]`, `signal "name"` or `signal #N` for the section containing line `line`.
 fn subject_at(text: &str, line: usize) -> String {
     let mut subject = String::new();
     let mut signal_index = 0usize;
@@ -139,6 +139,8 @@ fn subject_at(text: &str, line: usize) -> String {
         } else if line.starts_with('[') {
             subject = if line.starts_with("[device]") {
                 "[device]".to_string()
+            } else if line.starts_with("[plant") {
+                line.split_inclusive(']').next().unwrap_or("").to_string()
             } else {
                 String::new()
             };

@@ -12,6 +12,7 @@ use toml::Spanned;
 #[serde(deny_unknown_fields)]
 pub(super) struct RawFile {
     pub(super) device: Option<Spanned<RawDevice>>,
+    pub(super) plant: Option<Spanned<RawPlant>>,
     #[serde(default)]
     pub(super) signal: Vec<Spanned<RawSignal>>,
 }
@@ -44,4 +45,43 @@ pub(super) struct RawSignal {
     pub(super) min: Option<Spanned<f64>>,
     pub(super) max: Option<Spanned<f64>>,
     pub(super) description: Option<Spanned<String>>,
+}
+
+/// `[plant]`: every key a number (see [`super::plant`] for the keys and their units).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawPlant {
+    pub(super) buffer_volume_l: Option<Spanned<f64>>,
+    pub(super) buffer_full_switch_pct: Option<Spanned<f64>>,
+    pub(super) buffer_empty_switch_pct: Option<Spanned<f64>>,
+    pub(super) mini_hopper_volume_l: Option<Spanned<f64>>,
+    pub(super) bulk_density_kg_per_l: Option<Spanned<f64>>,
+    pub(super) vibration_conveyor_l_per_s: Option<Spanned<f64>>,
+    pub(super) discharge_s: Option<Spanned<f64>>,
+    pub(super) belt_conveyor: Option<Spanned<RawBelt>>,
+    pub(super) vacuum_pump_1: Option<Spanned<RawPump>>,
+    pub(super) vacuum_pump_2: Option<Spanned<RawPump>>,
+}
+
+/// `[plant.belt_conveyor]`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawBelt {
+    pub(super) min_rpm: Option<Spanned<f64>>,
+    pub(super) max_rpm: Option<Spanned<f64>>,
+    pub(super) l_per_min_per_rpm: Option<Spanned<f64>>,
+    pub(super) min_power_w: Option<Spanned<f64>>,
+    pub(super) max_power_w: Option<Spanned<f64>>,
+}
+
+/// `[plant.vacuum_pump_1]` and `[plant.vacuum_pump_2]`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawPump {
+    pub(super) evacuation_s: Option<Spanned<f64>>,
+    pub(super) average_flow_l_per_s: Option<Spanned<f64>>,
+    pub(super) full_after_s: Option<Spanned<f64>>,
+    pub(super) capacity_l: Option<Spanned<f64>>,
+    pub(super) flow_margin: Option<Spanned<f64>>,
+    pub(super) max_on_s: Option<Spanned<f64>>,
 }

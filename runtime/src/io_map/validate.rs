@@ -2,7 +2,8 @@
 //!
 //! Every key goes through one helper, [`Validator::key`]: an absent key takes its default or
 //! is reported missing at its section's header line; a present key is checked, and a failed
-//! check is reported at the key's own line with the key's name. Checks that span keys (type
+//! check is reported at the key's own line with the key's name. The `[plant]` keys go through it
+//! too, driven by their key tables (`super::plant`). Checks that span keys (type
 //! against table, the span against the address space, `min` against `max`) and the checks
 //! across signals (unique names, overlaps) follow. Validation goes on past the first error and
 //! returns every error in line order; the required signals are checked once the map is
@@ -16,12 +17,13 @@ use std::ops::{Range, RangeInclusive};
 
 use toml::Spanned;
 
+use super::plant::{BELT_KEYS, PLANT_KEYS, PUMP_KEYS, PlantKey, value_of};
 use super::position::Lines;
-use super::raw::{RawDevice, RawFile, RawSignal};
+use super::raw::{RawDevice, RawFile, RawPlant, RawSignal};
 use super::{
     Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
-    IoMap, Kind, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, Required, Signal,
-    WordOrder,
+    IoMap, Kind, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, PlantConstants,
+    Required, Signal, WordOrder,
 };
 use crate::modbus::Table;
 
@@ -191,6 +193,94 @@ impl<'a> Validator<'a> {
             reconnect_base_ms: base,
             reconnect_cap_ms: cap,
         })
+    }
+
+    /// `[plant]`: every key through [`Validator::key`] by its [`PlantKey`], an absent key (or
+    /// section) the lab plant's figure; then each key against the one it must lie above,
+    /// reported at its own line (or its section's header when it took the default).
+    fn plant(&mut self, raw: Option<Spanned<RawPlant>>) -> Option<PlantConstants> {
+        let mut plant = PlantConstants::default();
+        let Some(raw) = raw else {
+            return Some(plant);
+        };
+        let header = self.lines.of_span(&raw.span());
+        let raw = raw.into_inner();
+        let mut ok = self.plant_keys("[plant]", header, &raw, &mut plant, &PLANT_KEYS);
+        if let Some(belt) = &raw.belt_conveyor {
+            let header = self.lines.of_span(&belt.span());
+            let subject = "[plant.belt_conveyor]";
+            ok &= self.plant_keys(
+                subject,
+                header,
+                belt.get_ref(),
+                &mut plant.belt_conveyor,
+                &BELT_KEYS,
+            );
+        }
+        for (subject, pump, into) in [
+            (
+                "[plant.vacuum_pump_1]",
+                &raw.vacuum_pump_1,
+                &mut plant.vacuum_pump_1,
+            ),
+            (
+                "[plant.vacuum_pump_2]",
+                &raw.vacuum_pump_2,
+                &mut plant.vacuum_pump_2,
+            ),
+        ] {
+            if let Some(pump) = pump {
+                let header = self.lines.of_span(&pump.span());
+                ok &= self.plant_keys(subject, header, pump.get_ref(), into, &PUMP_KEYS);
+            }
+        }
+        ok.then_some(plant)
+    }
+
+    /// The keys of one `[plant…]` section into `into`; false after an error.
+    fn plant_keys<R, T>(
+        &mut self,
+        subject: &str,
+        header: usize,
+        raw: &R,
+        into: &mut T,
+        keys: &[PlantKey<R, T>],
+    ) -> bool {
+        let at = Section { subject, header };
+        let mut ok = true;
+        for k in keys {
+            let value = self.key(at, k.name, (k.raw)(raw), Absent::Default(None), |&x| {
+                k.accept
+                    .check(x)
+                    .map(Some)
+                    .map_err(|expected| MapErrorKind::BadReal { value: x, expected })
+            });
+            match value {
+                Some(Some(x)) => (k.set)(into, x),
+                Some(None) => {}
+                None => ok = false,
+            }
+        }
+        if !ok {
+            return false;
+        }
+        for k in keys {
+            let Some(other) = k.above else { continue };
+            let (value, other_value) = ((k.get)(into), value_of(keys, into, other));
+            if let Some(other_value) = other_value
+                && value <= other_value
+            {
+                let line = self.line_of((k.raw)(raw)).unwrap_or(header);
+                let kind = MapErrorKind::NotAbove {
+                    value,
+                    other,
+                    other_value,
+                };
+                self.push(line, subject, k.name, kind);
+                ok = false;
+            }
+        }
+        ok
     }
 
     /// Validate one signal; `index` is 1-based.
@@ -405,6 +495,7 @@ impl<'a> Validator<'a> {
         required: &[Required<'_>],
     ) -> Result<IoMap, MapErrors> {
         let device = self.device(raw.device);
+        let plant = self.plant(raw.plant);
         if raw.signal.is_empty() {
             let line = self.lines.last();
             self.push(line, "", "signal", MapErrorKind::NoSignals);
@@ -448,8 +539,8 @@ impl<'a> Validator<'a> {
         if self.errors.is_empty() {
             self.required(&signals, &names, required);
         }
-        match device {
-            Some(device) if self.errors.is_empty() => {
+        match (device, plant) {
+            (Some(device), Some(plant)) if self.errors.is_empty() => {
                 if signals.len() > usize::from(u16::MAX) {
                     let line = self.lines.last();
                     let kind = MapErrorKind::OutOfRange {
@@ -463,6 +554,7 @@ impl<'a> Validator<'a> {
                 Ok(IoMap {
                     file: self.file.to_string(),
                     device,
+                    plant,
                     signals: signals.into_iter().map(|(s, _)| s).collect(),
                 })
             }
