@@ -146,6 +146,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     for line in report.realtime.warnings() {
         eprintln!("warning: {line}");
     }
+    for fault in &report.counter_faults {
+        eprintln!("warning: {fault}");
+    }
     print_summary(&report);
     if let Some(path) = &args.report {
         write_json(path, &report)?;

@@ -383,6 +383,14 @@ impl Image {
         ids.iter().all(|&id| self.quality(id).is_good())
     }
 
+    /// Mark the input `id` [`Quality::Bad`]: a reading a check above the image refused (an
+    /// implausible counter, [`crate::process::CounterCheck`]). An unknown id does nothing.
+    pub fn mark_bad(&mut self, id: SignalId) {
+        if let Some(tag) = self.tags.get_mut(id.index()) {
+            tag.quality = Quality::Bad;
+        }
+    }
+
     /// Counters since construction.
     pub fn counters(&self) -> ImageCounters {
         self.counters

@@ -44,7 +44,7 @@ use crate::episode::{ActuatorEnergy, EpisodeAccount, EpisodeRecord};
 use crate::image::{Image, OutputError};
 use crate::io_map::{IoMap, SignalId};
 use crate::plan::PlanError;
-use crate::process::{BindError, Binding, NumberOutput};
+use crate::process::{BindError, Binding, CounterCheck, CounterFault, NumberOutput};
 use crate::stats::{CycleStats, Percentiles};
 use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
 use crate::transport::{Transport, TransportError};
@@ -223,6 +223,7 @@ fn serialize_display<S: serde::Serializer>(e: &SafeStateError, s: S) -> Result<S
 pub struct Scanner<C> {
     image: Image,
     binding: Binding,
+    counter_check: CounterCheck,
     /// The step register, written before each read by a clock that steps the device.
     step: Option<NumberOutput>,
     program: ControlProgram<C>,
@@ -283,6 +284,7 @@ impl<C: Controller> Scanner<C> {
         Ok(Scanner {
             image,
             binding,
+            counter_check: CounterCheck::new(map),
             step: mapped_step.filter(|_| config.clock.steps()),
             program,
             account: EpisodeAccount::new(config.episode_s, config.control.reward),
@@ -326,7 +328,8 @@ impl<C: Controller> Scanner<C> {
             self.counters.last_error = Some(e);
         }
         let t_read = timing::now_ns();
-        // 3. decode, 4.–5. control program and interlocks.
+        // 3. refuse implausible counters, decode, 4.–5. control program and interlocks.
+        self.counter_check.check(&mut self.image, now_s);
         let mut inputs = self.binding.decode(&self.image);
         if comm_lost {
             inputs.distrust();
@@ -512,6 +515,7 @@ impl<C: Controller> Scanner<C> {
             episode_reward_sum: episodes.reward,
             episode_records: self.episode_log.clone(),
             safe_state: self.safe_state,
+            counter_faults: self.counter_check.faults(),
             realtime,
         }
     }
@@ -664,6 +668,8 @@ pub struct RunReport {
     pub episode_records: Vec<EpisodeRecord>,
     /// Whether the device confirmed the safe state written at the end.
     pub safe_state: SafeState,
+    /// Counters whose readings were refused as implausible (`max_rate`), with the first.
+    pub counter_faults: Vec<CounterFault>,
     /// Real-time settings applied.
     pub realtime: RtReport,
 }

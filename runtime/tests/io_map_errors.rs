@@ -31,7 +31,7 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "unknown_key.toml",
-        r#"unknown_key.toml:12: signal "buffer_2_empty": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description"#,
+        r#"unknown_key.toml:12: signal "buffer_2_empty": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate"#,
     ),
     (
         "unknown_device_key.toml",

@@ -152,6 +152,9 @@ pub enum MapErrorKind {
         /// That key's value (given or default).
         other_value: f64,
     },
+    /// `max_rate` on a type whose raw values are not counts.
+    #[error("applies to integer counters (u16, i16, u32, i32) only, not {0}")]
+    RateOnNonInteger(DataType),
     /// `max` not above `min`.
     #[error("{max} is not above min {min}")]
     EmptyRange {

@@ -71,6 +71,11 @@ impl DataType {
         }
     }
 
+    /// Whether raw values are integer counts (every register type but `f32`).
+    pub const fn is_integer(self) -> bool {
+        !matches!(self, DataType::Bool | DataType::F32)
+    }
+
     pub(super) fn from_name(s: &str) -> Option<DataType> {
         DataType::ALL.into_iter().find(|t| t.name() == s)
     }
@@ -184,6 +189,9 @@ pub struct Signal {
     pub max: Option<f64>,
     /// Free text for the register table (may be empty).
     pub description: String,
+    /// Largest plausible increase of a counter, engineering units per second of plant
+    /// time (integer types only; checked on the process image's counters).
+    pub max_rate: Option<f64>,
     /// Line of the signal's `[[signal]]` header in the file.
     pub line: usize,
 }
@@ -200,6 +208,36 @@ impl Signal {
     pub fn span(&self) -> Range<u32> {
         let start = u32::from(self.address);
         start..start + u32::from(self.data_type.width())
+    }
+
+    /// Decimal places that show the signal's resolution, one raw count (`scale`): 0 for a
+    /// whole-number scale and for bits, 1 for 0.1 or 0.5, 3 for 0.001; at most 9. None for
+    /// `f32`, whose resolution is not its scale ([`Signal::display_value`] prints it at
+    /// single precision).
+    pub fn decimals(&self) -> Option<usize> {
+        match self.data_type {
+            DataType::F32 => None,
+            DataType::Bool => Some(0),
+            _ => {
+                // The tolerance keeps log10 of a power of ten (0.1 -> -1) from rounding up.
+                let d = (-self.scale.abs().log10() - 1e-9).ceil();
+                Some(if d.is_finite() {
+                    d.clamp(0.0, 9.0) as usize
+                } else {
+                    0
+                })
+            }
+        }
+    }
+
+    /// An engineering value of this signal as text, at the signal's resolution
+    /// ([`Signal::decimals`]): `2.917`, not `2.9170000000000003`.
+    pub fn display_value(&self, value: f64) -> String {
+        match self.decimals() {
+            Some(d) => format!("{value:.d$}"),
+            // Single precision is what the device holds: its shortest text.
+            None => format!("{}", value as f32),
+        }
     }
 
     /// The 1-based notation of the first entry, e.g. `40001` for holding register 0.
@@ -241,6 +279,20 @@ pub enum Kind {
     Bit,
     /// A numeric value (any register type).
     Number,
+    /// A counter: an integer register type (its increase is a difference of raw counts,
+    /// which the raw bits of an `f32` are not).
+    Counter,
+}
+
+impl Kind {
+    /// Whether a signal of type `data_type` is what this kind needs.
+    pub const fn admits(self, data_type: DataType) -> bool {
+        match self {
+            Kind::Bit => matches!(data_type, DataType::Bool),
+            Kind::Number => !matches!(data_type, DataType::Bool),
+            Kind::Counter => data_type.is_integer(),
+        }
+    }
 }
 
 /// A signal the control program cannot run without, declared by the control program.
@@ -279,6 +331,14 @@ impl<'a> Required<'a> {
             access: Access::Read,
         }
     }
+    /// A counter the program reads.
+    pub const fn counter_in(name: &'a str) -> Self {
+        Required {
+            name,
+            kind: Kind::Counter,
+            access: Access::Read,
+        }
+    }
     /// A number the program writes.
     pub const fn number_out(name: &'a str) -> Self {
         Required {
@@ -294,6 +354,9 @@ impl fmt::Display for Required<'_> {
         let kind = match self.kind {
             Kind::Bit => "a bit",
             Kind::Number => "a number",
+            Kind::Counter => {
+                "an integer counter (u16, i16, u32 or i32: its increase is a difference of raw counts, which a float's bits are not)"
+            }
         };
         let verb = match self.access {
             Access::Read => "reads",

@@ -22,8 +22,8 @@ use super::position::Lines;
 use super::raw::{RawDevice, RawFile, RawPlant, RawSignal};
 use super::{
     Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
-    IoMap, Kind, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, PlantConstants,
-    Required, Signal, WordOrder,
+    IoMap, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, PlantConstants, Required,
+    Signal, WordOrder,
 };
 use crate::modbus::Table;
 
@@ -384,6 +384,21 @@ impl<'a> Validator<'a> {
             ok = false;
         }
 
+        let max_rate =
+            self.key(
+                at,
+                "max_rate",
+                &raw.max_rate,
+                Absent::Default(None),
+                |&x| match data_type {
+                    Some(ty) if !ty.is_integer() => Err(MapErrorKind::RateOnNonInteger(ty)),
+                    _ if !(x.is_finite() && x > 0.0) => Err(MapErrorKind::BadReal {
+                        value: x,
+                        expected: "finite and above 0",
+                    }),
+                    _ => Ok(Some(x)),
+                },
+            );
         let word_order = self.key(
             at,
             "word_order",
@@ -423,8 +438,9 @@ impl<'a> Validator<'a> {
             Some(offset),
             Some(word_order),
             Some(access),
+            Some(max_rate),
         ) = (
-            name, table, address, data_type, scale, offset, word_order, access,
+            name, table, address, data_type, scale, offset, word_order, access, max_rate,
         )
         else {
             return None;
@@ -446,6 +462,7 @@ impl<'a> Validator<'a> {
                 min,
                 max,
                 description: raw.description.map(Spanned::into_inner).unwrap_or_default(),
+                max_rate,
                 line: header,
             },
             lines,
@@ -467,8 +484,7 @@ impl<'a> Validator<'a> {
                 self.push(end, &subject, "name", kind);
                 continue;
             };
-            let is_bit = sig.data_type == DataType::Bool;
-            if is_bit != (need.kind == Kind::Bit) {
+            if !need.kind.admits(sig.data_type) {
                 let kind = MapErrorKind::RequiredWrongKind {
                     need: need.to_string(),
                     found: sig.data_type,

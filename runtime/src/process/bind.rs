@@ -4,7 +4,7 @@
 use super::kind;
 use super::{Class, Signal, SignalSpec};
 use crate::image::{Image, Quality, Tag};
-use crate::io_map::{Access, DataType, IoMap, Kind, Required, SignalId};
+use crate::io_map::{Access, DataType, IoMap, Required, SignalId};
 
 /// Why the process image could not be bound to a map.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -67,8 +67,7 @@ pub(super) fn find(
         };
     };
     let need = spec.required();
-    let is_bit = signal.data_type == DataType::Bool;
-    if is_bit != (need.kind == Kind::Bit) || signal.access != need.access {
+    if !need.kind.admits(signal.data_type) || signal.access != need.access {
         return Err(BindError::Mismatch {
             file: map.file().to_owned(),
             name: spec.name,

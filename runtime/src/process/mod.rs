@@ -28,6 +28,10 @@
 //! - **lockstep**: required by the clocks that step the device (lockstep, virtual); a realtime
 //!   scan never writes it.
 //!
+//! Counters ([`kind::Counter`]) must be integer types in the map; those with a `max_rate`
+//! are checked for plausibility every scan before decoding ([`CounterCheck`]: an implausible
+//! reading is marked Bad, with a word-order hint).
+//!
 //! Quality: an input's `good` is true only when its tag is Good (and, for a number, finite);
 //! a counter group is good when every member that the control program uses is. On comm loss
 //! the scan distrusts every input, whatever it read ([`ProcessInputs::distrust`]).
@@ -39,6 +43,7 @@
 mod macros;
 mod bind;
 pub mod kind;
+mod plausible;
 mod signal;
 
 use serde::{Deserialize, Serialize};
@@ -47,6 +52,7 @@ use crate::image::Image;
 use crate::io_map::{Access, IoMap, Kind, Required};
 pub use bind::BindError;
 use bind::{Input, find, input, need, read};
+pub use plausible::{CounterCheck, CounterFault};
 pub use signal::{BitOutput, Class, Counter, NumberOutput, Signal, SignalKind, SignalSpec};
 
 // The description. Each signal: `field: kind [= "io_map name"], class [else value];` — the

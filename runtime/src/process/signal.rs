@@ -126,7 +126,8 @@ impl SignalKind {
     pub const fn io_kind(self) -> Kind {
         match self {
             SignalKind::Bit => Kind::Bit,
-            SignalKind::Number | SignalKind::Counter | SignalKind::StatusBit(_) => Kind::Number,
+            SignalKind::Number | SignalKind::StatusBit(_) => Kind::Number,
+            SignalKind::Counter => Kind::Counter,
         }
     }
 }
