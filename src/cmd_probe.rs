@@ -168,7 +168,8 @@ fn read_signal(transport: &mut ModbusTcp, signal: &Signal) -> Reading {
                 let why = (!quality.is_good()).then(|| {
                     if value.is_finite() {
                         format!(
-                            "value {value} outside the declared range {}..{}",
+                            "value {} outside the declared range {}..{}",
+                            signal.display_value(value),
                             signal.min.map_or(String::new(), |v| v.to_string()),
                             signal.max.map_or(String::new(), |v| v.to_string())
                         )
@@ -181,7 +182,7 @@ fn read_signal(transport: &mut ModbusTcp, signal: &Signal) -> Reading {
                     value: if signal.data_type == DataType::Bool {
                         (raw != 0).to_string()
                     } else {
-                        format!("{value}")
+                        signal.display_value(value)
                     },
                     quality,
                     why,

@@ -167,7 +167,7 @@ pub enum MapErrorKind {
     #[error("{0} is read-only (Modbus spec 4.3); access must be \"read\"")]
     WriteToReadOnly(Table),
     /// A signal the control program needs is absent.
-    #[error("no such signal; the control program needs {0}")]
+    #[error("not in the map; the control program needs {0}")]
     RequiredMissing(String),
     /// A required signal has the wrong kind (bit vs. number).
     #[error("the control program needs {need}, found type {found}")]

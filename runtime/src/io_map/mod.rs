@@ -52,8 +52,8 @@
 //! (coils, discrete inputs) and take no scale, offset, min or max; every other type lives only
 //! in the register tables (spec section 4.3).
 //!
-//! A signal the control program needs but the file lacks is reported at the file's last
-//! line (where it would be added), with the key `name`. Validation goes on past the first
+//! A signal the control program needs but the file lacks is reported with the file and the
+//! signal's name, without a line (it is on none). Validation goes on past the first
 //! error and reports all of them in line order; the serde stage stops at its first, and the
 //! required signals are checked once the map is otherwise valid.
 //!

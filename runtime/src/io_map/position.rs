@@ -42,8 +42,8 @@ impl Lines {
         self.of(span.start)
     }
 
-    /// The last line (the line of the last byte; 1 for an empty text): where a missing signal
-    /// would be added.
+    /// The last line (the line of the last byte; 1 for an empty text): where a missing
+    /// `[[signal]]` would be added.
     pub(super) fn last(&self) -> usize {
         self.of(self.len.saturating_sub(1))
     }

@@ -1,23 +1,63 @@
 //! The register table an engineer hands to a PLC programmer: aligned text
 //! ([`register_table`]) and CSV ([`register_table_csv`]), one row per signal in table and
-//! address order. Nothing here panics; both allocate (they are for the CLI, not the scan).
+//! address order, with the OpenPLC located variable at the signal's address and the function
+//! codes ecoscan sends for it. Nothing here panics; both allocate (they are for the CLI, not
+//! the scan).
 
-use super::{Access, DataType, IoMap, Signal};
+use super::{Access, DataType, IoMap, Signal, Table};
+use crate::modbus::FunctionCode;
 
-const TABLE_HEADER: [&str; 12] = [
+const COLUMNS: usize = 14;
+
+const TABLE_HEADER: [&str; COLUMNS] = [
     "name",
     "table",
     "address",
     "notation",
+    "openplc",
     "type",
     "words",
     "scale",
     "offset",
     "unit",
     "access",
+    "fc",
     "range",
     "description",
 ];
+
+/// The function codes ecoscan sends for a signal (Modbus spec section 6): its table's read
+/// (every input each scan; `probe` reads outputs too) and, for an output, the write-multiple
+/// code (FC 15 / FC 16; never FC 5 / FC 6).
+fn functions_used(s: &Signal) -> Vec<FunctionCode> {
+    let write = match s.access {
+        Access::Write => FunctionCode::write_multiple(s.table),
+        Access::Read => None,
+    };
+    std::iter::once(FunctionCode::read(s.table))
+        .chain(write)
+        .collect()
+}
+
+/// The OpenPLC located variable at a signal's address (README, "OpenPLC"): `%QXn.b` and
+/// `%IXn.b` for the first 1600 bits (8·n + b), `%IWn` and `%QWn` for input and holding
+/// registers 0..1024, `%MWn` for holding registers 1024..2048 and `%MDn` for a 32-bit value
+/// at 2048 + 2n (..4096). Empty outside those ranges, and for a value that does not fill its
+/// variable (16 bits in a `%MD`, which holds two registers).
+fn openplc(s: &Signal) -> String {
+    let a = u32::from(s.address);
+    match s.table {
+        Table::Coil if a < 1600 => format!("%QX{}.{}", a / 8, a % 8),
+        Table::DiscreteInput if a < 1600 => format!("%IX{}.{}", a / 8, a % 8),
+        Table::InputRegister if a < 1024 => format!("%IW{a}"),
+        Table::HoldingRegister if a < 1024 => format!("%QW{a}"),
+        Table::HoldingRegister if a < 2048 => format!("%MW{}", a - 1024),
+        Table::HoldingRegister if a < 4096 && s.data_type.width() == 2 && a % 2 == 0 => {
+            format!("%MD{}", (a - 2048) / 2)
+        }
+        _ => String::new(),
+    }
+}
 
 /// The signals in table and address order: the order of every register table.
 fn in_table_order(map: &IoMap) -> Vec<&Signal> {
@@ -27,7 +67,7 @@ fn in_table_order(map: &IoMap) -> Vec<&Signal> {
 }
 
 /// The cells of [`TABLE_HEADER`] for each of `signals`.
-fn table_rows(signals: &[&Signal]) -> Vec<[String; 12]> {
+fn table_rows(signals: &[&Signal]) -> Vec<[String; COLUMNS]> {
     signals
         .iter()
         .map(|s| {
@@ -49,11 +89,16 @@ fn table_rows(signals: &[&Signal]) -> Vec<[String; 12]> {
                     hi.map_or(String::new(), |v| v.to_string())
                 ),
             };
+            let functions: Vec<String> = functions_used(s)
+                .iter()
+                .map(|f| f.code().to_string())
+                .collect();
             [
                 s.name.clone(),
                 s.table.name().to_string(),
                 s.address.to_string(),
                 s.notation(),
+                openplc(s),
                 s.data_type.name().to_string(),
                 words,
                 scale,
@@ -63,6 +108,7 @@ fn table_rows(signals: &[&Signal]) -> Vec<[String; 12]> {
                     Access::Read => "R".to_string(),
                     Access::Write => "RW".to_string(),
                 },
+                functions.join(" "),
                 range,
                 s.description.clone(),
             ]
@@ -71,8 +117,9 @@ fn table_rows(signals: &[&Signal]) -> Vec<[String; 12]> {
 }
 
 /// The register table as aligned text, one signal per line in table and address order:
-/// name, table, 0-based address, 1-based notation, type, registers (and word order), scale,
-/// offset, unit, access (R = read by the soft-PLC, RW = written), range, description.
+/// name, table, 0-based address, 1-based notation, OpenPLC located variable, type,
+/// registers (and word order), scale, offset, unit, access (R = read by the soft-PLC,
+/// RW = written), the function codes ecoscan sends, range, description.
 pub fn register_table(map: &IoMap) -> String {
     let rows = table_rows(&in_table_order(map));
     let mut widths = TABLE_HEADER.map(str::len);
@@ -82,7 +129,8 @@ pub fn register_table(map: &IoMap) -> String {
         }
     }
     let numeric = [
-        false, false, true, true, false, false, true, true, false, false, false, false,
+        false, false, true, true, false, false, false, true, true, false, false, false, false,
+        false,
     ];
     let mut out = String::new();
     let mut line = |cells: &[&str]| {
@@ -135,22 +183,14 @@ pub fn register_table_csv(map: &IoMap) -> String {
         out.push_str("\r\n");
     };
     // The text table's columns, plus what PLC tooling imports: the IEC 61131-3 elementary
-    // type of the raw value and the Modbus function codes that reach it (spec section 6).
+    // type of the raw value.
     let mut header = TABLE_HEADER.to_vec();
-    header.extend(["iec_type", "function_codes"]);
+    header.push("iec_type");
     row(&header);
     let order = in_table_order(map);
     for (r, s) in table_rows(&order).iter().zip(order) {
-        let functions: Vec<String> = s
-            .table
-            .functions()
-            .iter()
-            .map(|f| f.code().to_string())
-            .collect();
-        let functions = functions.join(" ");
         let mut cells: Vec<&str> = r.iter().map(String::as_str).collect();
         cells.push(iec_type(s.data_type));
-        cells.push(&functions);
         row(&cells);
     }
     out

@@ -476,12 +476,12 @@ impl<'a> Validator<'a> {
         names: &HashMap<String, usize>,
         required: &[Required<'_>],
     ) {
-        let end = self.lines.last();
         for need in required {
             let subject = signal_subject(need.name);
             let Some((sig, lines)) = names.get(need.name).map(|&i| &signals[i]) else {
+                // No line: the signal is nowhere in the file (the message names the file).
                 let kind = MapErrorKind::RequiredMissing(need.to_string());
-                self.push(end, &subject, "name", kind);
+                self.push(0, &subject, "", kind);
                 continue;
             };
             if !need.kind.admits(sig.data_type) {
