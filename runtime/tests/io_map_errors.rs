@@ -421,3 +421,48 @@ fn the_plant_listing_reads_back_as_the_same_plant() {
     let map = IoMap::parse("listing.toml", &t, &[]).expect("the listing is a valid [plant]");
     assert_eq!(*map.plant(), plant);
 }
+
+#[test]
+fn unknown_keys_do_not_hide_the_other_errors() {
+    let t = r#"[device]
+host = "127.0.0.1"
+port = 0
+baud = 9600
+unit_id = 1
+timeout_ms = 3
+
+[[signal]]
+name = "a"
+table = "coil"
+adress = 0
+type = "u16"
+
+[[signal]]
+name = "b"
+table = "input_register"
+address = 0
+type = "u32"
+scale = 0.0
+descripton = "ünïcödé = \"x\""
+
+[plant]
+buffer_volume_l = -1.0
+"#;
+    let got: Vec<String> = match IoMap::parse("many.toml", t, &[]) {
+        Ok(_) => Vec::new(),
+        Err(e) => e.0.iter().map(ToString::to_string).collect(),
+    };
+    assert_eq!(
+        got,
+        vec![
+            r#"many.toml:3: [device]: key "port": 0 is outside 1..=65535"#,
+            r#"many.toml:4: [device]: key "baud": unknown key; expected one of host, port, unit_id, timeout_ms, max_gap, reconnect_base_ms, reconnect_cap_ms"#,
+            r#"many.toml:8: signal "a": key "address": required key is missing"#,
+            r#"many.toml:11: signal "a": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate"#,
+            r#"many.toml:12: signal "a": key "type": type u16 needs a register table (input_register or holding_register), not coil"#,
+            r#"many.toml:19: signal "b": key "scale": must be finite and non-zero, got 0"#,
+            r#"many.toml:20: signal "b": key "descripton": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate"#,
+            r#"many.toml:23: [plant]: key "buffer_volume_l": must be finite and above 0, got -1"#,
+        ]
+    );
+}

@@ -223,8 +223,8 @@ impl fmt::Display for MapError {
 
 impl std::error::Error for MapError {}
 
-/// All errors found in a map, in file order (validation continues past the first error;
-/// the serde stage stops at its first).
+/// All errors found in a map, in file order (validation continues past the first error and
+/// past unknown keys; the serde stage stops at its first other error).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapErrors(pub Vec<MapError>);
 

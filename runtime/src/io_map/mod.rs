@@ -3,7 +3,9 @@
 //! Loading happens in two stages. First a serde mirror of the file ([`toml`] with spanned
 //! values, `deny_unknown_fields`) catches syntax errors, unknown keys and wrong value types;
 //! then validation turns the mirror into an [`IoMap`], the only form the rest of the runtime
-//! sees. Every error names the file, the line and the key, in one format:
+//! sees. An unknown key is set aside (its line blanked) and the file parsed again, so that it
+//! does not hide the other errors. Every error names the file, the line and the key, in one
+//! format:
 //!
 //! ```text
 //! io_map.toml:57: signal "buffer_2_full": key "address": overlaps signal "buffer_2_empty" (discrete_input 2)
@@ -53,9 +55,10 @@
 //! in the register tables (spec section 4.3).
 //!
 //! A signal the control program needs but the file lacks is reported with the file and the
-//! signal's name, without a line (it is on none). Validation goes on past the first
-//! error and reports all of them in line order; the serde stage stops at its first, and the
-//! required signals are checked once the map is otherwise valid.
+//! signal's name, without a line (it is on none), before the errors that have one.
+//! Validation goes on past the first error and reports all of them in line order, unknown
+//! keys included; the serde stage stops at its first other error (syntax, a wrong TOML
+//! type), and the required signals are checked once the map is otherwise valid.
 //!
 //! # Guarantees
 //!
@@ -134,13 +137,45 @@ impl IoMap {
     }
 
     /// Validate the text of a map; `file` names it in error messages.
+    ///
+    /// An unknown key is reported and set aside (its line blanked) so that the rest of the
+    /// file is still checked: every unknown key and every validation error come out together,
+    /// in line order. Any other serde-stage error stops there.
     pub fn parse(file: &str, text: &str, required: &[Required<'_>]) -> Result<IoMap, MapErrors> {
         let lines = Lines::new(text);
-        let raw: RawFile = match toml::from_str(text) {
-            Ok(raw) => raw,
-            Err(e) => return Err(MapErrors(vec![serde_error(file, text, &lines, &e)])),
+        let mut unknown: Vec<MapError> = Vec::new();
+        let mut current = text.to_owned();
+        let raw: RawFile = loop {
+            match toml::from_str(&current) {
+                Ok(raw) => break raw,
+                Err(e) => {
+                    let error = serde_error(file, &current, &lines, &e);
+                    let set_aside = match (&error.kind, e.span()) {
+                        (MapErrorKind::UnknownKey { .. }, Some(span)) => {
+                            position::without_key_line(&current, span.start)
+                        }
+                        _ => None,
+                    };
+                    unknown.push(error);
+                    match set_aside {
+                        Some(next) => current = next,
+                        None => {
+                            unknown.sort_by_key(|e| e.line);
+                            return Err(MapErrors(unknown));
+                        }
+                    }
+                }
+            }
         };
-        Validator::new(file, lines).run(raw, required)
+        match Validator::new(file, lines).run(raw, required) {
+            Ok(map) if unknown.is_empty() => Ok(map),
+            Ok(_) => Err(MapErrors(unknown)),
+            Err(MapErrors(mut errors)) => {
+                errors.extend(unknown);
+                errors.sort_by_key(|e| e.line);
+                Err(MapErrors(errors))
+            }
+        }
     }
 
     /// The file name the map was loaded from.

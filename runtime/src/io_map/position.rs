@@ -97,6 +97,47 @@ pub(super) fn serde_error(file: &str, text: &str, lines: &Lines, e: &toml::de::E
     }
 }
 
+/// `text` with the line holding `offset` blanked (spaces, so that every later offset and
+/// line stays where it was), if that line is one plain `key = value` pair whose value ends
+/// on the line: how an unknown key is set aside so that the rest of the file is still
+/// checked. None for a table header or a value that may continue on later lines.
+pub(super) fn without_key_line(text: &str, offset: usize) -> Option<String> {
+    let start = text.get(..offset)?.rfind('\n').map_or(0, |i| i + 1);
+    let end = text
+        .get(offset..)?
+        .find('\n')
+        .map_or(text.len(), |i| offset + i);
+    let line = text.get(start..end)?;
+    let (key, value) = line.split_once('=')?;
+    let key = key.trim();
+    let value = value.trim();
+    let plain_key = !key.is_empty()
+        && key
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '"' | ' '));
+    // A multi-line string, array or inline table may go on past this line.
+    let single_line = !value.contains("\"\"\"")
+        && !value.contains("'''")
+        && value.matches('[').count() == value.matches(']').count()
+        && value.matches('{').count() == value.matches('}').count();
+    if !(plain_key && single_line) {
+        return None;
+    }
+    let mut out = String::with_capacity(text.len());
+    out.push_str(&text[..start]);
+    for c in line.chars() {
+        // As many spaces as the character's bytes: every later byte offset stays.
+        let blank = if c == '\r' {
+            "\r"
+        } else {
+            &"    "[..c.len_utf8()]
+        };
+        out.push_str(blank);
+    }
+    out.push_str(&text[end..]);
+    Some(out)
+}
+
 /// serde's Rust type names in the words of the file.
 fn plain_types(msg: &str) -> String {
     msg.replace("expected i64", "expected an integer")
