@@ -167,18 +167,26 @@ const CASES: &[(&str, &str)] = &[
     ),
 ];
 
+/// Each case (what, its one expected message, the messages got) agrees; every mismatch is
+/// listed.
+fn assert_each_message(cases: impl IntoIterator<Item = (String, String, Vec<String>)>) {
+    let wrong: Vec<String> = cases
+        .into_iter()
+        .filter(|(_, expected, got)| got != std::slice::from_ref(expected))
+        .map(|(what, expected, got)| {
+            format!("{what}:\n  expected {expected:?}\n  got      {got:?}")
+        })
+        .collect();
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}
+
 #[test]
 fn each_bad_map_fails_with_its_exact_message() {
-    let mut wrong = Vec::new();
-    for (file, expected) in CASES {
-        let got = errors(file, &[]);
-        if got != [expected.to_string()] {
-            wrong.push(format!(
-                "{file}:\n  expected {expected:?}\n  got      {got:?}"
-            ));
-        }
-    }
-    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    assert_each_message(
+        CASES
+            .iter()
+            .map(|(file, expected)| (file.to_string(), expected.to_string(), errors(file, &[]))),
+    );
 }
 
 #[test]
@@ -376,21 +384,15 @@ fn bad_plant_values_are_refused_with_file_line_key() {
             r#"[plant.vacuum_pump_2]: key "capacity_litres": unknown key; expected one of evacuation_s, average_flow_l_per_s, full_after_s, capacity_l, flow_margin, max_on_s"#,
         ),
     ];
-    let mut wrong = Vec::new();
-    for &(plant, offset, expected) in cases {
+    assert_each_message(cases.iter().map(|&(plant, offset, expected)| {
         let (t, first) = with_plant(plant);
-        let expected = format!("plant.toml:{}: {expected}", first + offset);
         let got: Vec<String> = match IoMap::parse("plant.toml", &t, &[]) {
             Ok(_) => Vec::new(),
             Err(e) => e.0.iter().map(ToString::to_string).collect(),
         };
-        if got != [expected.clone()] {
-            wrong.push(format!(
-                "{plant:?}:\n  expected {expected:?}\n  got      {got:?}"
-            ));
-        }
-    }
-    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+        let expected = format!("plant.toml:{}: {expected}", first + offset);
+        (format!("{plant:?}"), expected, got)
+    }));
 }
 
 #[test]
