@@ -1,0 +1,58 @@
+//! `ecoscan map check`: a valid map prints the plant the control program will know (every
+//! `[plant]` key with its unit, defaults filled in); an invalid one exits non-zero with every
+//! error, an unknown key among them.
+
+use std::process::Command;
+
+fn ecoscan(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_ecoscan"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("ecoscan runs")
+}
+
+#[test]
+fn map_check_prints_the_plant_with_units() {
+    let out = ecoscan(&["map", "check", "io_map.toml"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    for line in [
+        "io_map.toml: ok, 48 signals, device 127.0.0.1:5020",
+        "[plant]",
+        "buffer_volume_l = 17.42                  # L",
+        "[plant.belt_conveyor]",
+        "l_per_min_per_rpm = 0.01                 # L/min per rpm",
+        "[plant.vacuum_pump_2]",
+        "full_after_s = 9.5                       # s",
+    ] {
+        assert!(
+            stdout.lines().any(|l| l == line),
+            "{line:?} not in\n{stdout}"
+        );
+    }
+}
+
+#[test]
+fn map_check_reports_every_error_an_unknown_key_included() {
+    let dir = std::env::temp_dir().join(format!("ecoscan-map-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("io_map.toml"),
+    )
+    .expect("map");
+    let bad = text
+        .replace("timeout_ms = 5\n", "timeout_ms = 5\nbaud = 9600\n")
+        .replace("max_rpm = 1850.0\n", "max_rpm = 400.0\n");
+    let file = dir.join("bad.toml");
+    std::fs::write(&file, bad).expect("write");
+    let out = ecoscan(&["map", "check", file.to_str().expect("utf-8 path")]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("key \"baud\": unknown key"), "{stderr}");
+    assert!(
+        stderr.contains("[plant.belt_conveyor]: key \"max_rpm\": 400 is not above min_rpm 450"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).expect("remove the temp dir");
+}
