@@ -8,8 +8,9 @@
 //!   limits, 0-based addresses and the 1-based notation), the leaf under everything below.
 //! - [`transport`]: block reads and writes of one Modbus table, over TCP ([`transport::ModbusTcp`],
 //!   bounded timeouts, reconnect with capped backoff) or an in-memory register bank.
-//! - [`io_map`]: `io_map.toml`, every signal by name (table, address, type, scale, access),
-//!   validated with file:line:key errors.
+//! - [`io_map`]: `io_map.toml`, every signal by name (table, address, type, scale, access)
+//!   and the plant's constants (`[plant]`, [`io_map::PlantConstants`]), validated with
+//!   file:line:key errors.
 //! - [`plan`]: the map's signals coalesced into the fewest requests per scan, within the
 //!   Modbus spec's quantity limits.
 //! - [`image`]: the I/O image, a tag (value, raw, quality, time) per signal, exchanged

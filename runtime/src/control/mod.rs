@@ -26,8 +26,8 @@
 //! Guarantees: nothing here reads a clock (plant time is passed in), allocates, logs or
 //! panics; a non-finite or out-of-range action is sanitised before it reaches the sequence.
 //! The plant is known only through [`PlantConstants`] (the runtime does not depend on the
-//! simulator), whose defaults are the lab plant's published figures (paper section 5 and
-//! Table 1; the assumed ones are marked where they are set).
+//! simulator): the map's `[plant]` section, whose defaults are the lab plant's published
+//! figures (paper section 5 and Table 1; the assumed ones are marked where they are set).
 //!
 //! Controllers are named by [`ControllerKind`] (`paper-baseline`, `rule`, `learner`), parsed
 //! once where a name comes in and built with [`ControllerKind::build`].
