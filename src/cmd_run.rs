@@ -97,7 +97,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if let Some(addr) = args.device {
         map.set_device_addr(addr);
     }
-    let plant = PlantConstants::default();
+    let plant = *map.plant();
     if args.retain.is_some() && args.controller != ControllerKind::Learner {
         bail!(
             "--retain: only the learner controller has weights to retain, not {}",
@@ -153,6 +153,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     for line in report.realtime.warnings() {
         eprintln!("warning: {line}");
+    }
+    for fault in &report.counter_faults {
+        eprintln!("warning: {fault}");
     }
     print_summary(&report);
     if let Some(path) = &args.report {

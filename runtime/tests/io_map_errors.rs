@@ -31,7 +31,7 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "unknown_key.toml",
-        r#"unknown_key.toml:12: signal "buffer_2_empty": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description"#,
+        r#"unknown_key.toml:12: signal "buffer_2_empty": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate"#,
     ),
     (
         "unknown_device_key.toml",
@@ -39,7 +39,7 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "unknown_top_key.toml",
-        r#"unknown_top_key.toml:1: key "version": unknown key; expected device or signal"#,
+        r#"unknown_top_key.toml:1: key "version": unknown key; expected one of device, plant, signal"#,
     ),
     (
         "wrong_type.toml",
@@ -167,18 +167,26 @@ const CASES: &[(&str, &str)] = &[
     ),
 ];
 
+/// Each case (what, its one expected message, the messages got) agrees; every mismatch is
+/// listed.
+fn assert_each_message(cases: impl IntoIterator<Item = (String, String, Vec<String>)>) {
+    let wrong: Vec<String> = cases
+        .into_iter()
+        .filter(|(_, expected, got)| got != std::slice::from_ref(expected))
+        .map(|(what, expected, got)| {
+            format!("{what}:\n  expected {expected:?}\n  got      {got:?}")
+        })
+        .collect();
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}
+
 #[test]
 fn each_bad_map_fails_with_its_exact_message() {
-    let mut wrong = Vec::new();
-    for (file, expected) in CASES {
-        let got = errors(file, &[]);
-        if got != [expected.to_string()] {
-            wrong.push(format!(
-                "{file}:\n  expected {expected:?}\n  got      {got:?}"
-            ));
-        }
-    }
-    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    assert_each_message(
+        CASES
+            .iter()
+            .map(|(file, expected)| (file.to_string(), expected.to_string(), errors(file, &[]))),
+    );
 }
 
 #[test]
@@ -213,7 +221,7 @@ fn missing_and_mismatched_required_signals_are_named() {
     let cases: &[(Required<'_>, &str)] = &[
         (
             Required::number_out("belt_conveyor_speed_setpoint"),
-            r#"valid.toml:25: signal "belt_conveyor_speed_setpoint": key "name": no such signal; the control program needs a number it writes"#,
+            r#"valid.toml: signal "belt_conveyor_speed_setpoint": not in the map; the control program needs a number it writes"#,
         ),
         (
             Required::number_in("buffer_2_empty"),
@@ -296,4 +304,167 @@ fn an_unreadable_file_is_named() {
     );
     assert_eq!(e.0.len(), 1);
     assert_eq!(e.0[0].line, 0);
+}
+
+/// `valid.toml` with `plant` appended after a blank line: the line of its first line is
+/// `valid.toml`'s line count + 2.
+fn with_plant(plant: &str) -> (String, usize) {
+    let base = text("valid.toml");
+    (format!("{base}\n{plant}"), base.lines().count() + 2)
+}
+
+#[test]
+fn bad_plant_values_are_refused_with_file_line_key() {
+    // (the `[plant…]` text, its error's line counted from the text's first line, message
+    // after "plant.toml:LINE: ").
+    let cases: &[(&str, usize, &str)] = &[
+        (
+            "[plant]\nbuffer_volume_l = 0.0",
+            1,
+            r#"[plant]: key "buffer_volume_l": must be finite and above 0, got 0"#,
+        ),
+        (
+            "[plant]\nmini_hopper_volume_l = -9.1",
+            1,
+            r#"[plant]: key "mini_hopper_volume_l": must be finite and above 0, got -9.1"#,
+        ),
+        (
+            "[plant]\nbulk_density_kg_per_l = nan",
+            1,
+            r#"[plant]: key "bulk_density_kg_per_l": must be finite and above 0, got NaN"#,
+        ),
+        (
+            "[plant]\nbuffer_full_switch_pct = 100.0",
+            1,
+            r#"[plant]: key "buffer_full_switch_pct": must be finite and between 0 and 100 %, got 100"#,
+        ),
+        (
+            "[plant]\nbuffer_empty_switch_pct = 85",
+            0,
+            r#"[plant]: key "buffer_full_switch_pct": 80 is not above buffer_empty_switch_pct 85"#,
+        ),
+        (
+            "[plant]\ndischarge_s = -0.5",
+            1,
+            r#"[plant]: key "discharge_s": must be finite and at least 0, got -0.5"#,
+        ),
+        (
+            "[plant]\nvibration_conveyor_l_per_s = \"0.4\"",
+            1,
+            r#"[plant]: key "vibration_conveyor_l_per_s": wrong type: string "0.4", expected a number"#,
+        ),
+        (
+            "[plant]\nbuffer_volume = 17.42",
+            1,
+            r#"[plant]: key "buffer_volume": unknown key; expected one of buffer_volume_l, buffer_full_switch_pct, buffer_empty_switch_pct, mini_hopper_volume_l, bulk_density_kg_per_l, vibration_conveyor_l_per_s, discharge_s, belt_conveyor, vacuum_pump_1, vacuum_pump_2"#,
+        ),
+        (
+            "[plant.belt_conveyor]\nmin_rpm = 450\nmax_rpm = 400",
+            2,
+            r#"[plant.belt_conveyor]: key "max_rpm": 400 is not above min_rpm 450"#,
+        ),
+        (
+            "[plant.belt_conveyor]\nmax_power_w = inf",
+            1,
+            r#"[plant.belt_conveyor]: key "max_power_w": must be finite and above 0, got inf"#,
+        ),
+        (
+            "[plant.vacuum_pump_1]\nflow_margin = 0.9",
+            1,
+            r#"[plant.vacuum_pump_1]: key "flow_margin": must be finite and at least 1, got 0.9"#,
+        ),
+        (
+            "[plant.vacuum_pump_2]\nfull_after_s = 0.5",
+            1,
+            r#"[plant.vacuum_pump_2]: key "full_after_s": 0.5 is not above evacuation_s 0.979"#,
+        ),
+        (
+            "[plant.vacuum_pump_2]\ncapacity_litres = 3.5",
+            1,
+            r#"[plant.vacuum_pump_2]: key "capacity_litres": unknown key; expected one of evacuation_s, average_flow_l_per_s, full_after_s, capacity_l, flow_margin, max_on_s"#,
+        ),
+    ];
+    assert_each_message(cases.iter().map(|&(plant, offset, expected)| {
+        let (t, first) = with_plant(plant);
+        let got: Vec<String> = match IoMap::parse("plant.toml", &t, &[]) {
+            Ok(_) => Vec::new(),
+            Err(e) => e.0.iter().map(ToString::to_string).collect(),
+        };
+        let expected = format!("plant.toml:{}: {expected}", first + offset);
+        (format!("{plant:?}"), expected, got)
+    }));
+}
+
+#[test]
+fn a_plant_section_sets_what_it_names_and_defaults_the_rest() {
+    use runtime::io_map::PlantConstants;
+    let (t, _) = with_plant(
+        "[plant]\nbuffer_volume_l = 30\n[plant.vacuum_pump_2]\nmax_on_s = 12.5\n[plant.belt_conveyor]\nl_per_min_per_rpm = 0.02",
+    );
+    let map = IoMap::parse("plant.toml", &t, &[]).expect("valid");
+    let mut want = PlantConstants {
+        buffer_volume_l: 30.0,
+        ..PlantConstants::default()
+    };
+    want.vacuum_pump_2.max_on_s = 12.5;
+    want.belt_conveyor.l_per_min_per_rpm = 0.02;
+    assert_eq!(*map.plant(), want);
+    let plain = IoMap::parse("valid.toml", &text("valid.toml"), &[]).expect("valid");
+    assert_eq!(*plain.plant(), PlantConstants::default());
+}
+
+#[test]
+fn the_plant_listing_reads_back_as_the_same_plant() {
+    use runtime::io_map::{PlantConstants, plant_listing};
+    let mut plant = PlantConstants::default();
+    plant.vacuum_pump_1.evacuation_s = 0.1 + 0.2;
+    plant.belt_conveyor.max_rpm = 1500.0;
+    let (t, _) = with_plant(&plant_listing(&plant));
+    let map = IoMap::parse("listing.toml", &t, &[]).expect("the listing is a valid [plant]");
+    assert_eq!(*map.plant(), plant);
+}
+
+#[test]
+fn unknown_keys_do_not_hide_the_other_errors() {
+    let t = r#"[device]
+host = "127.0.0.1"
+port = 0
+baud = 9600
+unit_id = 1
+timeout_ms = 3
+
+[[signal]]
+name = "a"
+table = "coil"
+adress = 0
+type = "u16"
+
+[[signal]]
+name = "b"
+table = "input_register"
+address = 0
+type = "u32"
+scale = 0.0
+descripton = "ünïcödé = \"x\""
+
+[plant]
+buffer_volume_l = -1.0
+"#;
+    let got: Vec<String> = match IoMap::parse("many.toml", t, &[]) {
+        Ok(_) => Vec::new(),
+        Err(e) => e.0.iter().map(ToString::to_string).collect(),
+    };
+    assert_eq!(
+        got,
+        vec![
+            r#"many.toml:3: [device]: key "port": 0 is outside 1..=65535"#,
+            r#"many.toml:4: [device]: key "baud": unknown key; expected one of host, port, unit_id, timeout_ms, max_gap, reconnect_base_ms, reconnect_cap_ms"#,
+            r#"many.toml:8: signal "a": key "address": required key is missing"#,
+            r#"many.toml:11: signal "a": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate"#,
+            r#"many.toml:12: signal "a": key "type": type u16 needs a register table (input_register or holding_register), not coil"#,
+            r#"many.toml:19: signal "b": key "scale": must be finite and non-zero, got 0"#,
+            r#"many.toml:20: signal "b": key "descripton": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate"#,
+            r#"many.toml:23: [plant]: key "buffer_volume_l": must be finite and above 0, got -1"#,
+        ]
+    );
 }

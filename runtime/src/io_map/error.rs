@@ -134,6 +134,27 @@ pub enum MapErrorKind {
     /// `offset`, `min` or `max` non-finite.
     #[error("must be finite, got {0}")]
     NotFinite(f64),
+    /// A `[plant]` number outside what its key accepts.
+    #[error("must be {expected}, got {value}")]
+    BadReal {
+        /// The value given.
+        value: f64,
+        /// What the key accepts.
+        expected: &'static str,
+    },
+    /// A `[plant]` number not above the key of its section it must exceed.
+    #[error("{value} is not above {other} {other_value}")]
+    NotAbove {
+        /// The value given.
+        value: f64,
+        /// The key it must exceed.
+        other: &'static str,
+        /// That key's value (given or default).
+        other_value: f64,
+    },
+    /// `max_rate` on a type whose raw values are not counts.
+    #[error("applies to integer counters (u16, i16, u32, i32) only, not {0}")]
+    RateOnNonInteger(DataType),
     /// `max` not above `min`.
     #[error("{max} is not above min {min}")]
     EmptyRange {
@@ -146,7 +167,7 @@ pub enum MapErrorKind {
     #[error("{0} is read-only (Modbus spec 4.3); access must be \"read\"")]
     WriteToReadOnly(Table),
     /// A signal the control program needs is absent.
-    #[error("no such signal; the control program needs {0}")]
+    #[error("not in the map; the control program needs {0}")]
     RequiredMissing(String),
     /// A required signal has the wrong kind (bit vs. number).
     #[error("the control program needs {need}, found type {found}")]
@@ -174,7 +195,8 @@ pub struct MapError {
     pub file: String,
     /// 1-based line, 0 if the error has no line (e.g. the file cannot be read).
     pub line: usize,
-    /// `[device]`, `signal "name"`, `signal #N` (1-based, when the name is unusable) or empty.
+    /// `[device]`, `[plant]`, `[plant.belt_conveyor]` …, `signal "name"`, `signal #N`
+    /// (1-based, when the name is unusable) or empty.
     pub subject: String,
     /// The key, empty if none.
     pub key: String,
@@ -201,8 +223,8 @@ impl fmt::Display for MapError {
 
 impl std::error::Error for MapError {}
 
-/// All errors found in a map, in file order (validation continues past the first error;
-/// the serde stage stops at its first).
+/// All errors found in a map, in file order (validation continues past the first error and
+/// past unknown keys; the serde stage stops at its first other error).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapErrors(pub Vec<MapError>);
 

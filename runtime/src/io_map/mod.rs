@@ -3,7 +3,9 @@
 //! Loading happens in two stages. First a serde mirror of the file ([`toml`] with spanned
 //! values, `deny_unknown_fields`) catches syntax errors, unknown keys and wrong value types;
 //! then validation turns the mirror into an [`IoMap`], the only form the rest of the runtime
-//! sees. Every error names the file, the line and the key, in one format:
+//! sees. An unknown key is set aside (its line blanked) and the file parsed again, so that it
+//! does not hide the other errors. Every error names the file, the line and the key, in one
+//! format:
 //!
 //! ```text
 //! io_map.toml:57: signal "buffer_2_full": key "address": overlaps signal "buffer_2_empty" (discrete_input 2)
@@ -20,6 +22,18 @@
 //! - `reconnect_base_ms`, `reconnect_cap_ms` (1..=600000, defaults
 //!   [`DEFAULT_RECONNECT_BASE_MS`] and [`DEFAULT_RECONNECT_CAP_MS`], base ≤ cap): the capped
 //!   exponential backoff between reconnect attempts.
+//!
+//! `[plant]` (optional, every key optional): what the control program, the interlocks and
+//! `rule` know of the plant ([`PlantConstants`]); an absent key is the lab plant's figure
+//! (paper section 5, Table 1). Every key is a number whose name ends in its unit:
+//! `buffer_volume_l`, `buffer_empty_switch_pct` and `buffer_full_switch_pct` (of the buffer
+//! volume, in (0, 100), full above empty), `mini_hopper_volume_l`, `bulk_density_kg_per_l`,
+//! `vibration_conveyor_l_per_s`, `discharge_s` (at least 0). `[plant.belt_conveyor]`:
+//! `min_rpm`, `max_rpm` (above `min_rpm`), `l_per_min_per_rpm`, `min_power_w`,
+//! `max_power_w`. `[plant.vacuum_pump_1]` and `[plant.vacuum_pump_2]`: `evacuation_s`,
+//! `average_flow_l_per_s`, `full_after_s` (above `evacuation_s`), `capacity_l`,
+//! `flow_margin` (a factor, at least 1), `max_on_s`. Every other key is finite and above 0.
+//! [`plant_listing`] prints the section with the units.
 //!
 //! `[[signal]]`: `name` (`[a-z][a-z0-9_]*`, at most 64 bytes), `table` (`coil`,
 //! `discrete_input`, `input_register`, `holding_register`), `address` (0-based protocol
@@ -40,10 +54,11 @@
 //! (coils, discrete inputs) and take no scale, offset, min or max; every other type lives only
 //! in the register tables (spec section 4.3).
 //!
-//! A signal the control program needs but the file lacks is reported at the file's last
-//! line (where it would be added), with the key `name`. Validation goes on past the first
-//! error and reports all of them in line order; the serde stage stops at its first, and the
-//! required signals are checked once the map is otherwise valid.
+//! A signal the control program needs but the file lacks is reported with the file and the
+//! signal's name, without a line (it is on none), before the errors that have one.
+//! Validation goes on past the first error and reports all of them in line order, unknown
+//! keys included; the serde stage stops at its first other error (syntax, a wrong TOML
+//! type), and the required signals are checked once the map is otherwise valid.
 //!
 //! # Guarantees
 //!
@@ -58,6 +73,7 @@
 //! | module | does |
 //! |---|---|
 //! | `types` | the validated forms: [`Signal`], [`Device`], [`DataType`], [`Access`], [`Required`] |
+//! | `plant` | `[plant]`: [`PlantConstants`] and its defaults, the key table, [`plant_listing`] |
 //! | `error` | [`MapErrorKind`], [`MapError`] (the one message format), [`MapErrors`] |
 //! | `raw` | stage 1: the serde mirror of the file |
 //! | `position` | the one line counter; key and section of a serde-stage error |
@@ -73,6 +89,7 @@ use std::ops::Index;
 use std::path::Path;
 
 mod error;
+mod plant;
 mod position;
 mod raw;
 mod table;
@@ -82,6 +99,7 @@ mod wire;
 
 pub use crate::modbus::{Table, notation};
 pub use error::{MapError, MapErrorKind, MapErrors};
+pub use plant::{BeltConstants, PlantConstants, PumpConstants, plant_listing};
 pub use table::{register_table, register_table_csv};
 pub use types::{
     Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
@@ -97,6 +115,7 @@ use validate::Validator;
 pub struct IoMap {
     file: String,
     device: Device,
+    plant: PlantConstants,
     signals: Vec<Signal>,
 }
 
@@ -118,13 +137,45 @@ impl IoMap {
     }
 
     /// Validate the text of a map; `file` names it in error messages.
+    ///
+    /// An unknown key is reported and set aside (its line blanked) so that the rest of the
+    /// file is still checked: every unknown key and every validation error come out together,
+    /// in line order. Any other serde-stage error stops there.
     pub fn parse(file: &str, text: &str, required: &[Required<'_>]) -> Result<IoMap, MapErrors> {
         let lines = Lines::new(text);
-        let raw: RawFile = match toml::from_str(text) {
-            Ok(raw) => raw,
-            Err(e) => return Err(MapErrors(vec![serde_error(file, text, &lines, &e)])),
+        let mut unknown: Vec<MapError> = Vec::new();
+        let mut current = text.to_owned();
+        let raw: RawFile = loop {
+            match toml::from_str(&current) {
+                Ok(raw) => break raw,
+                Err(e) => {
+                    let error = serde_error(file, &current, &lines, &e);
+                    let set_aside = match (&error.kind, e.span()) {
+                        (MapErrorKind::UnknownKey { .. }, Some(span)) => {
+                            position::without_key_line(&current, span.start)
+                        }
+                        _ => None,
+                    };
+                    unknown.push(error);
+                    match set_aside {
+                        Some(next) => current = next,
+                        None => {
+                            unknown.sort_by_key(|e| e.line);
+                            return Err(MapErrors(unknown));
+                        }
+                    }
+                }
+            }
         };
-        Validator::new(file, lines).run(raw, required)
+        match Validator::new(file, lines).run(raw, required) {
+            Ok(map) if unknown.is_empty() => Ok(map),
+            Ok(_) => Err(MapErrors(unknown)),
+            Err(MapErrors(mut errors)) => {
+                errors.extend(unknown);
+                errors.sort_by_key(|e| e.line);
+                Err(MapErrors(errors))
+            }
+        }
     }
 
     /// The file name the map was loaded from.
@@ -135,6 +186,11 @@ impl IoMap {
     /// The `[device]` section.
     pub fn device(&self) -> &Device {
         &self.device
+    }
+
+    /// The `[plant]` section: the lab plant's figures where the file sets none.
+    pub fn plant(&self) -> &PlantConstants {
+        &self.plant
     }
 
     /// Replace the device address (e.g. from `--device HOST:PORT`), keeping the rest.
