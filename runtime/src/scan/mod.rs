@@ -44,16 +44,19 @@ use core::time::Duration;
 
 use serde::Serialize;
 
-use crate::control::{Commands, ControlConfig, ControlProgram, Controller, InterlockTrips};
-use crate::episode::{ActuatorEnergy, EpisodeAccount, EpisodeRecord};
+use crate::control::{Commands, ControlConfig, ControlProgram, Controller};
+use crate::episode::{EpisodeAccount, EpisodeRecord};
 use crate::events::{Monitor, Observation, Phase, RequestFailure};
 use crate::image::{Image, OutputError};
 use crate::io_map::{IoMap, SignalId};
 use crate::plan::PlanError;
-use crate::process::{BindError, Binding, CounterCheck, CounterFault, NumberOutput};
-use crate::stats::{CycleStats, Percentiles};
+use crate::process::{BindError, Binding, CounterCheck, NumberOutput};
+use crate::stats::CycleStats;
 use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
-use crate::transport::{ConnectFailure, FailureCounts, Transport, TransportError};
+use crate::transport::{Transport, TransportError};
+
+mod report;
+pub use report::{ExecUs, LatenessUs, RunReport, SafeState, SafeStateError};
 
 /// How scan time relates to plant time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -177,53 +180,6 @@ struct RunCounters {
     good_scans: u64,
     failed_request_scans: u64,
     last_error: Option<TransportError>,
-}
-
-/// Why the safe state was not confirmed.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum SafeStateError {
-    /// The outputs could not be encoded into the image, so nothing was written.
-    #[error("the outputs could not be encoded: {0}")]
-    Encode(OutputError),
-    /// The device did not confirm the write.
-    #[error("{0}")]
-    Write(TransportError),
-}
-
-/// Whether the device confirmed the safe state written when the loop ended (every output
-/// off). In a report: `"not_written"`, `"confirmed"` or `{"not_confirmed": "<why>"}`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SafeState {
-    /// Not written yet: the run has not ended.
-    #[default]
-    NotWritten,
-    /// Written and confirmed by the device (every write request answered).
-    Confirmed,
-    /// Written, but not confirmed: the device's own watchdog must bring it to its safe
-    /// state.
-    NotConfirmed(#[serde(serialize_with = "serialize_display")] SafeStateError),
-}
-
-impl SafeState {
-    /// The device confirmed the safe state.
-    pub fn is_confirmed(&self) -> bool {
-        matches!(self, SafeState::Confirmed)
-    }
-}
-
-impl core::fmt::Display for SafeState {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            SafeState::NotWritten => f.write_str("not written (the run has not ended)"),
-            SafeState::Confirmed => f.write_str("confirmed"),
-            SafeState::NotConfirmed(e) => write!(f, "NOT confirmed ({e})"),
-        }
-    }
-}
-
-fn serialize_display<S: serde::Serializer>(e: &SafeStateError, s: S) -> Result<S::Ok, S::Error> {
-    s.collect_str(e)
 }
 
 /// The soft-PLC: image, control program, episode accounting and statistics of one map.
@@ -645,112 +601,4 @@ pub fn run<C: Controller, T: Transport + ?Sized>(
 ) -> Result<RunReport, ScanError> {
     let mut scanner = Scanner::new(map, controller, config)?;
     Ok(scanner.run(transport, stop))
-}
-
-/// Wake-up lateness percentiles (µs).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct LatenessUs {
-    /// Median.
-    pub p50: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// 99.9th percentile.
-    pub p999: f64,
-    /// Maximum.
-    pub max: f64,
-}
-
-/// Scan execution time percentiles (µs).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct ExecUs {
-    /// Median.
-    pub p50: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// Maximum.
-    pub max: f64,
-}
-
-/// What a run did: the JSON of `ecoscan run --report`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RunReport {
-    /// Controller name.
-    pub controller: &'static str,
-    /// Clock name.
-    pub clock: &'static str,
-    /// Scan period in plant time (ms).
-    pub cycle_ms: f64,
-    /// Plant time covered (s).
-    pub plant_time_s: f64,
-    /// Scans executed.
-    pub cycles: u64,
-    /// Scans that ended after the next deadline.
-    pub overruns: u64,
-    /// Deadlines skipped (skip policy).
-    pub missed_cycles: u64,
-    /// Wake-up lateness.
-    pub lateness_us: LatenessUs,
-    /// Scan execution time, wake-up to end of write.
-    pub exec_us: ExecUs,
-    /// Read phase (lockstep step, block reads, decode).
-    pub read_us: Percentiles,
-    /// Logic phase (control program, interlocks, accounting).
-    pub logic_us: Percentiles,
-    /// Write phase (encode, block writes, heartbeat).
-    pub write_us: Percentiles,
-    /// Modbus requests per scan (measured).
-    pub requests_per_cycle: f64,
-    /// Scans whose read failed for lack of communication.
-    pub comm_lost_cycles: u64,
-    /// Reconnections of the transport.
-    pub reconnects: u64,
-    /// Failed requests (reads and writes).
-    pub failed_requests: u64,
-    /// The failed requests by kind.
-    pub failures: FailureCounts,
-    /// Failed connection attempts (the first one included).
-    pub connect_failures: u64,
-    /// Why the last one failed.
-    pub last_connect_failure: Option<ConnectFailure>,
-    /// Scans with communication and every input good.
-    pub good_scans: u64,
-    /// Scans with at least one failed request.
-    pub failed_request_scans: u64,
-    /// Events dropped because their queue was full (0 without a monitor).
-    pub events_dropped: u64,
-    /// Scans that wrote nothing because an output could not be encoded (0 for a bound
-    /// map; see [`Scanner::scan`]).
-    pub unwritten_scans: u64,
-    /// Vacuum pump 1's and 2's cycles as the control program measured them.
-    pub pump_cycles: [crate::control::PumpCycleTotals; 2],
-    /// Trips per interlock.
-    pub interlock_trips: InterlockTrips,
-    /// Sum of all trips.
-    pub interlock_trips_total: u64,
-    /// Supply-station energy over the run (kJ): belt, vibration conveyor, vacuum pumps.
-    pub energy_kj: f64,
-    /// Energy per actuator over the run (kJ).
-    pub energy_by_actuator_kj: ActuatorEnergy,
-    /// The device's total counted energy over the run (kJ), rotary feeder included.
-    pub energy_total_kj: f64,
-    /// Volume delivered (L).
-    pub volume_l: f64,
-    /// Volume spilled (L).
-    pub spill_l: f64,
-    /// Demand shortfall (L).
-    pub shortfall_l: f64,
-    /// Finished episodes.
-    pub episodes: u64,
-    /// Of which with all inputs good.
-    pub good_episodes: u64,
-    /// Sum of the episodes' rewards (eq. 35).
-    pub episode_reward_sum: f64,
-    /// The episodes (up to the configured number).
-    pub episode_records: Vec<EpisodeRecord>,
-    /// Whether the device confirmed the safe state written at the end.
-    pub safe_state: SafeState,
-    /// Counters whose readings were refused as implausible (`max_rate`), with the first.
-    pub counter_faults: Vec<CounterFault>,
-    /// Real-time settings applied.
-    pub realtime: RtReport,
 }
