@@ -1,5 +1,5 @@
-//! `ecoscan demo` (what `ecoscan` alone runs), shortened: the table, the report and the
-//! picture are written, nothing spills, and no simulator process outlives the demo, neither
+//! `ecoscan demo` (what `ecoscan` alone runs), shortened: the nominal and the drifted
+//! plant's tables, the report and the picture are written, nothing spills, and no simulator process outlives the demo, neither
 //! on success nor on SIGTERM.
 
 use std::io::{BufRead, BufReader};
@@ -49,6 +49,8 @@ fn demo_short_run_prints_the_table_writes_report_and_picture_and_stops_its_simul
             "demo",
             "--episodes",
             "2",
+            "--drift-episodes",
+            "2",
             "--baseline-episodes",
             "2",
             "--window",
@@ -70,17 +72,44 @@ fn demo_short_run_prints_the_table_writes_report_and_picture_and_stops_its_simul
     for pid in &pids {
         assert!(!alive(*pid), "simulator {pid} outlived the demo");
     }
-    // The table: a row per controller, paper-baseline as the 0 % reference, no spill.
-    for controller in ["paper-baseline", "rule"] {
-        let row = stdout
+    // Two tables (nominal, drifted), each with its header naming the episodes, the cycle and
+    // the clock, and the line saying what the limit is and what could be saved.
+    assert!(
+        stdout.contains("Nominal plant: paper-baseline episodes 1-2"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("Drifted plant (") && stdout.contains("paper-baseline episodes 3-4"),
+        "{stdout}"
+    );
+    assert_eq!(
+        stdout
+            .matches("scan every 100 ms of plant time (10 simulator steps of 10 ms)")
+            .count(),
+        2,
+        "{stdout}"
+    );
+    assert_eq!(
+        stdout.matches("any controller could save at most").count(),
+        2
+    );
+    // A row per controller and table, paper-baseline as the 0 % reference, no spill; the
+    // x limit figure with its bound.
+    for controller in ["paper-baseline", "rule", "learner"] {
+        let rows: Vec<Vec<&str>> = stdout
             .lines()
-            .find(|l| l.split_whitespace().next() == Some(controller))
-            .unwrap_or_else(|| panic!("no row for {controller}: {stdout}"));
-        let cells: Vec<&str> = row.split_whitespace().collect();
-        assert_eq!(cells[1], "2", "{row}"); // episodes
-        assert_eq!(cells[7], "0.000", "{row}"); // spill L
+            .map(|l| l.split_whitespace().collect::<Vec<_>>())
+            .filter(|c| c.first() == Some(&controller) && c.len() > 1)
+            .filter(|c| c[1].parse::<f64>().is_ok())
+            .collect();
+        assert_eq!(rows.len(), 2, "{controller}: {stdout}");
+        for cells in rows {
+            assert!(cells[3].starts_with('±'), "{cells:?}"); // the bound of x limit
+            assert_eq!(cells[4], "0.000", "{cells:?}"); // spill L
+        }
     }
-    assert!(stdout.contains("+0.0 %"), "{stdout}");
+    assert_eq!(stdout.matches("+0.0 %").count(), 2, "{stdout}");
+    assert!(stdout.contains("Interlock trips ("), "{stdout}");
     assert!(stdout.contains("lateness us p50 "), "{stdout}");
     // The report, with every episode.
     let report: Value = serde_json::from_str(
@@ -90,18 +119,26 @@ fn demo_short_run_prints_the_table_writes_report_and_picture_and_stops_its_simul
     let controllers = report["controllers"].as_array().expect("controllers");
     assert!(controllers.len() >= 2);
     for c in controllers {
-        assert_eq!(c["report"]["episodes"], 2, "{}", c["report"]["controller"]);
+        assert_eq!(c["report"]["episodes"], 4, "{}", c["report"]["controller"]);
+        assert_eq!(c["change_after_episodes"], 2);
         assert_eq!(c["report"]["spill_l"], 0.0);
         assert_eq!(c["report"]["comm_lost_cycles"], 0);
         // Over a 1-episode start-up window the stock grows, so the corrected energy may be
         // anything finite; the metered energy is positive.
-        let ej = c["window"]["energy_j_per_l"].as_f64().expect("J/L");
-        assert!(ej.is_finite(), "{ej}");
-        let metered = c["window"]["energy_kj"].as_f64().expect("kJ");
-        assert!(metered > 0.0, "{metered}");
-        let bound = c["window"]["unseen_stock_bound"].as_f64().expect("bound");
-        assert!(bound.is_finite(), "{bound}");
+        for phase in ["nominal", "drift"] {
+            let w = &c[phase];
+            assert_eq!(w["episodes"], 1, "{phase}");
+            let ej = w["energy_j_per_l"].as_f64().expect("J/L");
+            assert!(ej.is_finite(), "{ej}");
+            let metered = w["energy_kj"].as_f64().expect("kJ");
+            assert!(metered > 0.0, "{metered}");
+            let bound = w["unseen_stock_bound"].as_f64().expect("bound");
+            assert!(bound.is_finite(), "{bound}");
+        }
     }
+    // The in-process reference of the same plant, before and after the change.
+    assert_eq!(report["reference"]["nominal"]["episodes"], 2);
+    assert_eq!(report["reference"]["drift"]["episodes"], 4);
     assert_eq!(report["realtime"]["clock"], "realtime");
     assert!(report["realtime"]["cycles"].as_u64().expect("cycles") > 0);
     // The picture: an SVG with one line per controller.
@@ -191,6 +228,8 @@ fn demo_sigterm_during_the_realtime_phase_stops_the_simulator() {
     sigterm_during(
         &[
             "--episodes",
+            "1",
+            "--drift-episodes",
             "1",
             "--baseline-episodes",
             "1",

@@ -1,15 +1,23 @@
 //! The main job (`ecoscan` without arguments, or `ecoscan demo`): the plant simulator as a
-//! separate process, the real scan loop against it over Modbus TCP, every controller, then
-//! a short realtime phase.
+//! separate process, the real scan loop against it over Modbus TCP, every controller on the
+//! nominal plant and then on the drifted one, then a short realtime phase.
 //!
 //! Phases:
-//! 1. **lockstep over TCP**, one fresh simulator process per controller (same seed, same
-//!    initial plant): `paper-baseline`, `rule`, and `learner`, which learns on-line inside
-//!    the scan. The scan runs on [`Clock::Virtual`]: each scan writes the device's step register and then
-//!    reads, as fast as the two processes can exchange, reproducible from the seed. This is
-//!    [`Scanner::run`]'s virtual-clock loop, driven here one scan at a time so the progress
-//!    bar can show each finished episode.
-//! 2. **realtime**: a simulator stepping on its own clock at `--speed` (default 10 plant
+//! 1. **lockstep over TCP, nominal then drift**: one fresh simulator process per controller
+//!    (same seed, same initial plant), each with the drift scenario
+//!    ([`Scenario::drift_at`], written to `<out>/scenario-<controller>.toml`) whose change
+//!    comes right after the controller's nominal episodes: `paper-baseline` and `rule` keep
+//!    their tuning through the change, `learner` keeps learning on-line inside the scan, one
+//!    learner run spanning both plants. The scan runs on [`Clock::Virtual`]: each scan writes
+//!    the device's step register and then reads, as fast as the two processes can exchange,
+//!    reproducible from the seed. This is [`Scanner::run`]'s virtual-clock loop, driven here
+//!    one scan at a time so the progress bar can show each finished episode.
+//! 2. **reference**: the same plant and episodes co-simulated in-process by `ecoscan train`'s
+//!    jobs ([`ecoscan::train::run_jobs`]), whose stock is the simulator's ground truth: the
+//!    fixed programs' exact figures, so the line under each table can say how much any
+//!    controller could save against them (the TCP figures carry the bound of the stock the
+//!    device cannot show).
+//! 3. **realtime**: a simulator stepping on its own clock at `--speed` (default 10 plant
 //!    seconds per wall second), the scan on [`Clock::Realtime`] with the runtime's measured
 //!    real-time settings ([`RtConfig::measured_best`]: SCHED_FIFO 80 on the last CPU), the
 //!    simulator pinned to CPU 0 at SCHED_FIFO 70 (it stands in for a device on its own
@@ -19,16 +27,16 @@
 //!
 //! The lockstep phase scans at the training cycle of `ecoscan train` (100 ms of plant time,
 //! ten 10 ms simulator steps per scan), so its learner is the one the README's Results
-//! measure. The comparison table is over the last `--window` episodes of each controller (the
-//! learner's after learning, the baselines' after their start-up), on the basis of `train`'s
-//! summary: the device's total energy per episode, the same corrected for the change of the
+//! measure. The comparison table is over the last `--window` episodes of each controller
+//! before the change and the last `--window` of the run (the learner's after learning, the
+//! baselines' after their start-up), on the basis of `train`'s summary: the device's total energy per episode, the same corrected for the change of the
 //! stock the level sensors show (valued at the stages' best J/L), energy per litre and its
 //! ratio to the plant's energy limit, volume, spill, shortfall, and the reduction per litre
 //! against `paper-baseline` ([`ecoscan::eval::WindowMeans`]).
 //!
 //! - [`sim_child`]: the simulator processes and the signal watcher that stops them.
 //! - [`table`]: the comparison table and the scan statistics.
-//! - [`picture`]: the picture `learning_curves.svg`.
+//! - [`picture`]: the picture `learning_curves.svg`, the learning curves across the change.
 
 mod picture;
 mod sim_child;
@@ -42,7 +50,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, anyhow, bail};
 use clap::Args;
 use ecoscan::eval::{OperatingPoint, SensedStock, StageValues, Stock, WindowMeans, j_per_l};
-use ecoscan::train::TrainScan;
+use ecoscan::train::{
+    ScenarioSummary, TrainConfig, TrainOptions, TrainScan, TrainScenario, run_jobs, summarize,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 use plant_sim::plant::EnergyLimit;
 use plant_sim::scenario::Scenario;
@@ -69,7 +79,12 @@ pub struct DemoArgs {
     /// the paper's learning curves, Fig. 4-6).
     #[arg(long, default_value_t = 450)]
     episodes: u32,
-    /// Episodes each baseline runs (their cycles are longer than an episode: the buffers
+    /// Episodes every controller runs after the plant's change (the drift: vacuum pump 1
+    /// conveys 30 % faster, pump 2 30 % slower, the demand is 20 % higher); 150, as
+    /// `ecoscan train --scenario drift`.
+    #[arg(long, default_value_t = 150)]
+    drift_episodes: u32,
+    /// Episodes each baseline runs before the change (their cycles are longer than an episode: the buffers
     /// fill and drain over minutes, so short runs would average part of a cycle).
     #[arg(long, default_value_t = 100)]
     baseline_episodes: u32,
@@ -106,13 +121,17 @@ impl DemoArgs {
     }
 }
 
-/// One controller's lockstep run.
+/// One controller's lockstep run across the change.
 #[derive(Debug, Clone, Serialize)]
 pub struct ControllerRun {
     /// The run's report (scan statistics, totals, every episode).
     pub report: RunReport,
-    /// Means over the comparison window.
-    pub window: WindowMeans,
+    /// Episodes before the change (the nominal plant).
+    pub change_after_episodes: u32,
+    /// Means over the comparison window before the change, against the nominal limit.
+    pub nominal: WindowMeans,
+    /// Means over the last episodes of the run, against the drifted plant's limit.
+    pub drift: WindowMeans,
     /// Wall time of the run (s).
     pub wall_s: f64,
 }
@@ -124,11 +143,28 @@ fn nominal_limit() -> EnergyLimit {
     OperatingPoint::initial(&s).limit(s.count_air)
 }
 
+/// The drifted plant's energy limit at its demand (after [`Scenario::drift`]'s change).
+fn drift_limit() -> EnergyLimit {
+    let s = Scenario::drift();
+    OperatingPoint::after_changes(&s).limit(s.count_air)
+}
+
+/// The in-process reference of the same plant and episodes, ground-truth stock: `ecoscan
+/// train`'s summaries of the nominal part and of the whole run across the change.
+#[derive(Debug, Clone, Serialize)]
+pub struct Reference {
+    /// Before the change.
+    pub nominal: ScenarioSummary,
+    /// After the change.
+    pub drift: ScenarioSummary,
+}
+
 /// The JSON written to `<out>/report.json`.
 #[derive(Debug, Serialize)]
 struct DemoReport<'a> {
     seed: u64,
     controllers: &'a [ControllerRun],
+    reference: &'a Reference,
     realtime: Option<&'a RunReport>,
     machine: Machine,
 }
@@ -142,8 +178,8 @@ fn bar_style(template: &str) -> ProgressStyle {
 /// Run the demo.
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = Instant::now();
-    if args.episodes == 0 || args.baseline_episodes == 0 {
-        bail!("--episodes and --baseline-episodes must be at least 1");
+    if args.episodes == 0 || args.baseline_episodes == 0 || args.drift_episodes == 0 {
+        bail!("--episodes, --drift-episodes and --baseline-episodes must be at least 1");
     }
     if !(args.speed.is_finite() && args.speed > 0.0) {
         bail!("--speed {}: must be a positive number", args.speed);
@@ -168,13 +204,14 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         ControllerKind::PaperBaseline | ControllerKind::Rule => (k, args.baseline_episodes),
     });
     eprintln!(
-        "ecoscan demo: plant simulator over Modbus TCP (loopback), scan {} ms, episodes of {} s; \
+        "ecoscan demo: plant simulator over Modbus TCP (loopback), lockstep scan {} ms of plant \
+         time, episodes of {} s; the plant drifts after each controller's nominal episodes; \
          controllers: {}",
-        CYCLE_S * 1000.0,
+        TrainScan::default().cycle_s * 1000.0,
         EPISODE_S,
         controllers
             .iter()
-            .map(|(n, e)| format!("{n} ({e} episodes)"))
+            .map(|(n, e)| format!("{n} ({e} nominal + {} drift episodes)", args.drift_episodes))
             .collect::<Vec<_>>()
             .join(", ")
     );
@@ -184,6 +221,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         let run = lockstep_phase(&args, &map_lockstep, kind, episodes, &stop, &registry)?;
         runs.push(run);
     }
+    let reference = reference(&args, &map_lockstep)?;
     let realtime = if args.realtime_s > 0.0 {
         Some(realtime_phase(
             &args,
@@ -204,12 +242,18 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         &DemoReport {
             seed: args.seed,
             controllers: &runs,
+            reference: &reference,
             realtime: realtime.as_ref(),
             machine: Machine::this(),
         },
     )?;
 
-    table::print_results(&runs, realtime.as_ref(), args.window);
+    table::print_results(
+        &runs,
+        &reference,
+        realtime.as_ref().map(|r| (r, args.speed)),
+        args.window,
+    );
     println!();
     println!("picture: {}", svg.display());
     println!("report:  {}", report_path.display());
@@ -218,7 +262,68 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// One controller over TCP on a fresh lockstep simulator.
+/// `ecoscan train`'s in-process jobs on the same plant and episodes (learner: `--episodes`
+/// then `--drift-episodes`; the change after `--episodes`), summarized before the change
+/// and after it. Seconds of CPU: no TCP, no process.
+fn reference(args: &DemoArgs, map: &IoMap) -> anyhow::Result<Reference> {
+    let options = |episodes: u32, scenario: TrainScenario| TrainOptions {
+        episodes,
+        seeds: 1,
+        config: TrainConfig::default(),
+        scenario,
+        threads: 0,
+        retain_dir: None,
+        retain_every: 0,
+        resume: false,
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        kill_after: None,
+    };
+    let nominal = options(args.episodes, TrainScenario::nominal());
+    let drift = options(
+        args.episodes + args.drift_episodes,
+        TrainScenario::drift(args.episodes, EPISODE_S),
+    );
+    eprintln!("reference: the same plant in-process (ground-truth stock), as `ecoscan train`");
+    Ok(Reference {
+        nominal: summarize(&run_jobs(map, &nominal)?, &nominal, 1),
+        drift: summarize(&run_jobs(map, &drift)?, &drift, 1),
+    })
+}
+
+/// Write the simulator's scenario: [`Scenario::drift_at`] with the change after
+/// `episodes` episodes, and check that the file reads back as that scenario.
+fn write_drift_scenario(path: &std::path::Path, episodes: u32) -> anyhow::Result<()> {
+    let want = Scenario::drift_at(f64::from(episodes) * EPISODE_S);
+    let mut text = String::from(
+        "# The demo's plant: nominal, then the drift of `Scenario::drift_at` (written by `ecoscan demo`).\n",
+    );
+    for c in &want.changes {
+        let p = &c.params;
+        text.push_str(&format!(
+            "[[change]]\nat_s = {:?}\n[change.params]\n",
+            c.at_s
+        ));
+        for (key, v) in [
+            ("vacuum_pump_1_flow_factor", p.vacuum_pump_1_flow_factor),
+            ("vacuum_pump_2_flow_factor", p.vacuum_pump_2_flow_factor),
+            ("demand_factor", p.demand_factor),
+        ] {
+            if let Some(v) = v {
+                text.push_str(&format!("{key} = {v:?}\n"));
+            }
+        }
+    }
+    let got = Scenario::from_toml_str(&text, &path.display().to_string())?;
+    if got != want {
+        bail!("the demo's scenario file does not read back as the drift scenario: {text}");
+    }
+    runtime::fsio::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// One controller over TCP on a fresh lockstep simulator whose plant drifts after
+/// `episodes` episodes; `--drift-episodes` more follow.
 fn lockstep_phase(
     args: &DemoArgs,
     map: &IoMap,
@@ -232,12 +337,18 @@ fn lockstep_phase(
     // The training cycle of `ecoscan train`, so the demo's learner is the one the Results
     // section measures.
     let cycle_s = TrainScan::default().cycle_s;
+    let scenario = args.out.join(format!("scenario-{name}.toml"));
+    write_drift_scenario(&scenario, episodes)?;
+    let change_after = episodes;
+    let episodes = episodes + args.drift_episodes;
     let sim = SimChild::spawn(
         &[
             "--clock".into(),
             "lockstep".into(),
             "--seed".into(),
             args.seed.to_string(),
+            "--scenario".into(),
+            scenario.display().to_string(),
         ],
         &args.out.join(format!("sim-{name}.log")),
         registry,
@@ -279,6 +390,8 @@ fn lockstep_phase(
         "{prefix:>15} [{bar:30}] episode {pos}/{len} {msg} ({elapsed})",
     ));
     bar.set_prefix(name.to_owned());
+    // (energy kJ, volume L) of the episodes so far, for the bar's trailing J/L.
+    let mut so_far: Vec<(f64, f64)> = Vec::with_capacity(episodes as usize);
     let mut lost_in_a_row = 0u32;
     while scanner.scans() < total_scans {
         if stop.load(Ordering::Relaxed) {
@@ -310,10 +423,20 @@ fn lockstep_phase(
         }
         if let Some(ep) = outcome.episode {
             bar.inc(1);
+            so_far.push((ep.energy_total_kj, ep.volume_l));
+            let phase = if so_far.len() as u32 <= change_after {
+                "nominal"
+            } else {
+                "drift"
+            };
+            let recent = ecoscan::eval::tail(&so_far, args.window as usize);
+            let (kj, l) = recent
+                .iter()
+                .fold((0.0, 0.0), |(e, v), (de, dv)| (e + de, v + dv));
             bar.set_message(format!(
-                "{:7.1} J/L  volume {:5.3} L  spill {:.3} L",
-                j_per_l(ep.energy_total_kj, ep.volume_l),
-                ep.volume_l,
+                "{phase}: {:6.0} J/L over the last {} episodes, spill {:.3} L",
+                j_per_l(kj, l),
+                recent.len(),
                 ep.spill_l
             ));
         }
@@ -324,16 +447,28 @@ fn lockstep_phase(
     let report = scanner.report(&transport, RtReport::default());
     bar.finish();
     drop(sim);
-    let window = WindowMeans::of(
-        &report.episode_records,
-        &embodied_kj,
+    let unseen_kj = Stock::pump_containers_full(&plant).embodied_kj(&values);
+    let records = &report.episode_records;
+    let before = (change_after as usize).min(records.len());
+    let nominal = WindowMeans::of(
+        &records[..before],
+        &embodied_kj[..(before + 1).min(embodied_kj.len())],
         args.window as usize,
         nominal_limit().total_j_per_l(),
-        Stock::pump_containers_full(&plant).embodied_kj(&values),
+        unseen_kj,
+    );
+    let drift = WindowMeans::of(
+        &records[before..],
+        embodied_kj.get(before..).unwrap_or(&[]),
+        args.window as usize,
+        drift_limit().total_j_per_l(),
+        unseen_kj,
     );
     Ok(ControllerRun {
         report,
-        window,
+        change_after_episodes: change_after,
+        nominal,
+        drift,
         wall_s: started.elapsed().as_secs_f64(),
     })
 }

@@ -1,9 +1,10 @@
 //! The demo's picture, `learning_curves.svg`: energy per litre over the episodes of every
-//! lockstep run, one colour per controller — each episode as a thin line, the trailing mean
-//! over the comparison window in bold, and the run's window mean (inventory-corrected, the
-//! table's J/L) dashed across the whole plot, so a short baseline run compares with the
-//! learner's last episodes. A legend beside the plot names each controller with its window
-//! mean. Drawn with [`ecoscan::plot`] like `ecoscan train`'s figures.
+//! lockstep run across the plant's change, one colour per controller, episodes numbered from
+//! the change (0 = the last nominal one), so runs of different lengths line up where the
+//! plant drifts (a vertical line) — each episode as a thin line, the trailing mean over the
+//! comparison window in bold, and each phase's window mean (inventory-corrected, the table's
+//! J/L) dashed across its side of the change. A legend beside the plot names each controller
+//! with its two window means. Drawn with [`ecoscan::plot`] like `ecoscan train`'s figures.
 
 use ecoscan::eval::{j_per_l, trailing_means};
 use ecoscan::plot::{DrawError, FONT, PALETTE, Picture, drawing, finite_runs, frame, padded_range};
@@ -13,7 +14,7 @@ use plotters::prelude::*;
 use super::ControllerRun;
 
 const TITLE: &str =
-    "Energy per litre delivered: 15 s episodes (thin), trailing mean (bold), over Modbus TCP";
+    "Energy per litre, nominal then drifted plant: 15 s episodes (thin), trailing mean (bold)";
 /// Width of the legend beside the plot (px).
 const LEGEND_W: u32 = 190;
 
@@ -24,10 +25,12 @@ struct Curve<'a> {
     episodes: Vec<f64>,
     /// Trailing mean of `episodes` over the comparison window.
     trailing: Vec<Option<f64>>,
+    /// Episodes before the change.
+    before: usize,
     /// Episodes of the comparison window.
     window: usize,
-    /// The window's inventory-corrected mean (J/L).
-    window_mean: f64,
+    /// The windows' inventory-corrected means (J/L): before the change, after it.
+    window_mean: [f64; 2],
 }
 
 /// The learning curves of the demo's lockstep runs.
@@ -47,13 +50,14 @@ impl<'a> LearningCurves<'a> {
                     .iter()
                     .map(|e| j_per_l(e.energy_total_kj, e.volume_l))
                     .collect();
-                let window = r.window.episodes.max(1);
+                let window = r.nominal.episodes.max(1);
                 Curve {
                     name: r.report.controller,
                     trailing: trailing_means(&episodes, window),
                     episodes,
-                    window: r.window.episodes,
-                    window_mean: r.window.energy_j_per_l,
+                    before: r.change_after_episodes as usize,
+                    window: r.nominal.episodes,
+                    window_mean: [r.nominal.energy_j_per_l, r.drift.energy_j_per_l],
                 }
             })
             .collect();
@@ -72,25 +76,45 @@ impl Picture for LearningCurves<'_> {
     {
         let body = root.titled(TITLE, (FONT, 20)).map_err(drawing)?;
         let (plot, legend) = body.split_horizontally(self.size().0 - LEGEND_W);
-        let n_max = self
+        // Episodes numbered from the change: the first nominal one of the longest run to the
+        // last drifted one of the longest.
+        let x_start = 1.0 - self.curves.iter().map(|c| c.before).max().unwrap_or(1) as f64;
+        let x_end = self
             .curves
             .iter()
-            .map(|c| c.episodes.len())
+            .map(|c| c.episodes.len().saturating_sub(c.before))
             .max()
             .unwrap_or(1)
-            .max(2);
+            .max(1) as f64;
         let y = padded_range(
             self.curves
                 .iter()
-                .flat_map(|c| c.episodes.iter().copied().chain([c.window_mean])),
+                .flat_map(|c| c.episodes.iter().copied().chain(c.window_mean)),
             1.0,
         );
         let y = y.start.max(0.0)..y.end;
-        let x_end = n_max as f64;
-        let mut chart = frame(&plot, None, (1.0..x_end, "episode"), (y, "J/L"))?;
+        let mut chart = frame(
+            &plot,
+            None,
+            (x_start..x_end, "episode after the change"),
+            (y.clone(), "J/L"),
+        )?;
+        chart
+            .draw_series(LineSeries::new(
+                [(0.5, y.start), (0.5, y.end)],
+                BLACK.stroke_width(2),
+            ))
+            .map_err(drawing)?;
+        chart
+            .draw_series([Text::new(
+                "plant drifts",
+                (0.5, y.end),
+                (FONT, 14).into_font().color(&BLACK),
+            )])
+            .map_err(drawing)?;
         for (k, c) in self.curves.iter().enumerate() {
             let colour = PALETTE[k % PALETTE.len()];
-            let numbered = |i: usize| (i + 1) as f64;
+            let numbered = |i: usize| (i + 1) as f64 - c.before as f64;
             let thin = c
                 .episodes
                 .iter()
@@ -111,15 +135,25 @@ impl Picture for LearningCurves<'_> {
                     .draw_series(LineSeries::new(run, colour.stroke_width(3)))
                     .map_err(drawing)?;
             }
-            if c.window_mean.is_finite() {
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        [(1.0, c.window_mean), (x_end, c.window_mean)],
-                        6,
-                        4,
-                        colour.stroke_width(2),
-                    ))
-                    .map_err(drawing)?;
+            let sides = [
+                (1.0 - c.before as f64, 0.5, c.window_mean[0]),
+                (
+                    0.5,
+                    c.episodes.len().saturating_sub(c.before) as f64,
+                    c.window_mean[1],
+                ),
+            ];
+            for (from, to, mean) in sides {
+                if mean.is_finite() {
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            [(from, mean), (to, mean)],
+                            6,
+                            4,
+                            colour.stroke_width(2),
+                        ))
+                        .map_err(drawing)?;
+                }
             }
             let ly = 30 + 40 * k as i32;
             legend
@@ -133,7 +167,10 @@ impl Picture for LearningCurves<'_> {
                 .map_err(drawing)?;
             legend
                 .draw(&Text::new(
-                    format!("last {}: {:.0} J/L", c.window, c.window_mean),
+                    format!(
+                        "last {}: {:.0} / {:.0} J/L",
+                        c.window, c.window_mean[0], c.window_mean[1]
+                    ),
                     (44, ly + 8),
                     (FONT, 12),
                 ))

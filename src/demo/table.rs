@@ -1,75 +1,184 @@
-//! The demo's comparison table and scan statistics on standard output.
+//! The demo's tables and scan statistics on standard output: one table per plant (nominal,
+//! then drifted), each with its header (episodes, cycle, clock) and one line under it that
+//! says what the limit is, how much any controller could save against the fixed programs
+//! and how much the learner took; then the interlock trips and the scan statistics.
 
+use ecoscan::eval::WindowMeans;
+use ecoscan::train::ScenarioSummary;
+use runtime::control::{InterlockId, InterlockTrips};
 use runtime::scan::RunReport;
 
-use super::{ControllerRun, nominal_limit};
+use super::{ControllerRun, Reference, drift_limit, nominal_limit};
 
-/// Print the comparison over each run's last `window` episodes (reduction against
-/// `paper-baseline`), then the scan statistics of every run and of the realtime phase.
-pub fn print_results(runs: &[ControllerRun], realtime: Option<&RunReport>, window: u32) {
+/// The lockstep phases' clock and cycle, for each table's header.
+fn clock_line(cycle_s: f64, device_step_s: f64) -> String {
+    format!(
+        "lockstep over Modbus TCP: scan every {:.0} ms of plant time ({:.0} simulator steps of \
+         {:.0} ms), virtual clock (as fast as the two processes exchange)",
+        cycle_s * 1000.0,
+        (cycle_s / device_step_s).round(),
+        device_step_s * 1000.0
+    )
+}
+
+/// `x` against `base` as a saving in %.
+fn saving_pct(x: f64, base: f64) -> f64 {
+    100.0 * (1.0 - x / base)
+}
+
+/// One phase's table.
+fn print_phase(
+    title: &str,
+    runs: &[ControllerRun],
+    window_of: impl Fn(&ControllerRun) -> &WindowMeans,
+    episodes_of: impl Fn(&ControllerRun) -> String,
+    limit_j_per_l: f64,
+    reference: &ScenarioSummary,
+    clock: &str,
+) {
+    println!();
+    println!(
+        "{title}: {}",
+        runs.iter()
+            .map(|r| format!("{} episodes {}", r.report.controller, episodes_of(r)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!("  {clock}; means per 15 s episode");
     let base = runs
         .iter()
         .find(|r| r.report.controller == "paper-baseline")
-        .map(|r| r.window.energy_j_per_l);
-    println!();
+        .map(|r| window_of(r).energy_j_per_l);
     println!(
-        "Controllers over TCP (lockstep), means per 15 s episode over each run's last {window} episodes:"
+        "  {:<15} {:>8} {:>16} {:>11} {:>12} {:>18}",
+        "controller", "J/L", "x limit", "spill L", "shortfall L", "vs paper-baseline"
     );
-    println!(
-        "{:<15} {:>8} {:>10} {:>10} {:>8} {:>8} {:>9} {:>8} {:>12} {:>10}",
-        "controller",
-        "episodes",
-        "energy kJ",
-        "corr. kJ",
-        "J/L",
-        "x limit",
-        "volume L",
-        "spill L",
-        "shortfall L",
-        "reduction"
-    );
+    let mut below = false;
     for r in runs {
-        let w = &r.window;
-        let reduction = match base {
+        let w = window_of(r);
+        let mark = if w.vs_limit < 1.0 {
+            below = true;
+            "*"
+        } else {
+            " "
+        };
+        let vs = match base {
             Some(b) if b > 0.0 && w.energy_j_per_l.is_finite() => {
-                format!("{:+.1} %", 100.0 * (1.0 - w.energy_j_per_l / b))
+                format!("{:+.1} %", saving_pct(w.energy_j_per_l, b))
             }
             _ => "-".into(),
         };
         println!(
-            "{:<15} {:>8} {:>10.3} {:>10.3} {:>8.1} {:>8.4} {:>9.3} {:>8.3} {:>12.3} {:>10}",
+            "  {:<15} {:>8.1} {:>8.3}{mark} ±{:<6.3} {:>10.3} {:>12.3} {:>18}",
             r.report.controller,
-            r.report.episodes,
-            w.energy_kj,
-            w.energy_corrected_kj,
             w.energy_j_per_l,
             w.vs_limit,
-            w.volume_l,
+            w.vs_limit * w.unseen_stock_bound,
             w.spill_l,
             w.shortfall_l,
-            reduction
+            vs
         );
     }
+    let best_fixed = reference
+        .paper_baseline
+        .energy_j_per_l
+        .mean
+        .min(reference.rule.energy_j_per_l.mean);
     println!(
-        "(energy: every actuator, rotary feeder included, electrical + instrument air as the device"
+        "  The limit, {limit_j_per_l:.1} J/L, is every stage at its best specific energy (eq. 34): no \
+         controller can do better. Against the better fixed program any controller could save at \
+         most {:.1} %; the learner saved {:+.1} % (in-process, exact stock: paper-baseline {:.3}, \
+         rule {:.3}, learner {:.3} x limit).",
+        saving_pct(limit_j_per_l, best_fixed),
+        saving_pct(reference.learned.energy_j_per_l.mean, best_fixed),
+        reference.paper_baseline_vs_limit,
+        reference.rule_vs_limit,
+        reference.energy_vs_limit,
     );
-    println!(
-        " counts it; corr.: plus the visible stock drawn down over the window, valued at the stages'"
-    );
-    println!(
-        " best J/L; J/L and x limit on the corrected energy, limit {:.1} J/L; reduction: J/L vs",
-        nominal_limit().total_j_per_l()
-    );
-    let bound = runs
+    if below {
+        println!(
+            "  * below 1 within its ± bound: over TCP the vacuum pumps' containers, which have no \
+             level sensor, hold stock the correction cannot see (full at one end of the window, \
+             empty at the other)."
+        );
+    }
+}
+
+/// The interlocks that tripped in a run, by name, most first.
+fn trips_by_name(t: &InterlockTrips) -> String {
+    let mut named: Vec<(u64, &str)> = InterlockId::ALL
         .iter()
-        .map(|r| r.window.unseen_stock_bound)
-        .fold(0.0_f64, f64::max);
-    println!(
-        " paper-baseline. The vacuum pumps' containers have no sensor: the correction is exact"
+        .map(|&id| (t.get(id), id.name()))
+        .filter(|(n, _)| *n > 0)
+        .collect();
+    named.sort_by(|a, b| b.0.cmp(&a.0));
+    if named.is_empty() {
+        return "none".into();
+    }
+    named
+        .iter()
+        .map(|(n, name)| format!("{name} {n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Print both phases' tables, the interlock trips, then the scan statistics of every run and
+/// of the realtime phase.
+pub fn print_results(
+    runs: &[ControllerRun],
+    reference: &Reference,
+    realtime: Option<(&RunReport, f64)>,
+    window: u32,
+) {
+    let clock = clock_line(
+        ecoscan::train::TrainScan::default().cycle_s,
+        plant_sim::params::Params::default().step_s,
     );
+    println!();
     println!(
-        " to within ±{:.1} % of J/L; `ecoscan train` corrects with the simulator's ground truth)",
-        100.0 * bound
+        "J/L: the device's energy (every actuator, electrical + instrument air) per litre \
+         delivered, plus the stock its level sensors show drawn down over the window; x limit: \
+         J/L over the plant's energy limit, ± the stock no sensor shows; spill and shortfall per \
+         episode. Means over the last {window} episodes of each phase."
+    );
+    print_phase(
+        "Nominal plant",
+        runs,
+        |r| &r.nominal,
+        |r| format!("1-{}", r.change_after_episodes),
+        nominal_limit().total_j_per_l(),
+        &reference.nominal,
+        &clock,
+    );
+    print_phase(
+        "Drifted plant (pump 1 conveys 30 % faster, pump 2 30 % slower, demand +20 %; \
+         paper-baseline and rule keep their tuning, the learner keeps learning)",
+        runs,
+        |r| &r.drift,
+        |r| {
+            format!(
+                "{}-{}",
+                r.change_after_episodes + 1,
+                r.report.episode_records.len()
+            )
+        },
+        drift_limit().total_j_per_l(),
+        &reference.drift,
+        &clock,
+    );
+    println!();
+    println!(
+        "Interlock trips (an interlock overriding a command so nothing overflows; for \
+         paper-baseline they are how it runs: its conveyors and pumps are on and the interlocks \
+         stop them at full levels): {}",
+        runs.iter()
+            .map(|r| format!(
+                "{}: {}",
+                r.report.controller,
+                trips_by_name(&r.report.interlock_trips)
+            ))
+            .collect::<Vec<_>>()
+            .join("; ")
     );
     println!();
     println!("Scan statistics:");
@@ -87,11 +196,15 @@ pub fn print_results(runs: &[ControllerRun], realtime: Option<&RunReport>, windo
             r.wall_s
         );
     }
-    if let Some(r) = realtime {
+    if let Some((r, speed)) = realtime {
         let l = &r.lateness_us;
         println!(
-            "  {:<15} realtime: {} cycles ({:.1} s plant), overruns {}, missed {}, {:.2} requests/scan, comm-lost {}",
+            "  {:<15} realtime (nominal plant, fresh learner; scan every {:.0} ms of plant time at \
+             x{} speed, wall clock): {} cycles ({:.1} s plant), overruns {}, missed {}, {:.2} \
+             requests/scan, comm-lost {}",
             r.controller,
+            r.cycle_ms,
+            speed,
             r.cycles,
             r.plant_time_s,
             r.overruns,
