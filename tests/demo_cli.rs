@@ -1,5 +1,5 @@
 //! `ecoscan demo` (what `ecoscan` alone runs), shortened: the nominal and the drifted
-//! plant's tables, the report and the picture are written, nothing spills, and no simulator process outlives the demo, neither
+//! plant's tables, the report and the pictures are written, nothing spills, and no simulator process outlives the demo, neither
 //! on success nor on SIGTERM.
 
 use std::io::{BufRead, BufReader};
@@ -147,8 +147,20 @@ fn demo_short_run_prints_the_table_writes_report_and_picture_and_stops_its_simul
     // plotters draws each curve and axis as a polyline: the axes and two curves (episodes,
     // trailing mean) per controller at least.
     assert!(svg.matches("<polyline").count() > 2 * controllers.len());
+    // The actuator timelines: one episode per controller, scan by scan (150 scans of
+    // 100 ms), written next to the report.
+    let timelines = std::fs::read_to_string(out.join("actuator_timelines.svg")).expect("svg");
+    assert!(timelines.starts_with("<svg") && timelines.trim_end().ends_with("</svg>"));
+    for c in controllers {
+        let samples = c["last_episode"]["samples"].as_array().expect("samples");
+        assert!((150..=151).contains(&samples.len()), "{}", samples.len());
+        let t_end = samples.last().expect("a sample")["t_s"]
+            .as_f64()
+            .expect("t");
+        assert!((14.8..=15.01).contains(&t_end), "{t_end}");
+    }
     assert!(stdout.contains(&format!(
-        "picture: {}",
+        "pictures: {}",
         out.join("learning_curves.svg").display()
     )));
     let _ = std::fs::remove_dir_all(&out);

@@ -37,10 +37,13 @@
 //! - [`sim_child`]: the simulator processes and the signal watcher that stops them.
 //! - [`table`]: the comparison table and the scan statistics.
 //! - [`picture`]: the picture `learning_curves.svg`, the learning curves across the change.
+//! - [`timeline`]: the picture `actuator_timelines.svg`, the last episode of each controller
+//!   scan by scan.
 
 mod picture;
 mod sim_child;
 mod table;
+mod timeline;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -134,6 +137,8 @@ pub struct ControllerRun {
     pub drift: WindowMeans,
     /// Wall time of the run (s).
     pub wall_s: f64,
+    /// The run's last episode, scan by scan.
+    pub last_episode: timeline::Recorder,
 }
 
 /// The nominal plant's energy limit at the nominal demand (instrument air counted, as the
@@ -235,7 +240,34 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     };
 
     let svg = args.out.join("learning_curves.svg");
-    ecoscan::plot::write_svg(&svg, &picture::LearningCurves::of(&runs))?;
+    ecoscan::plot::write_svg(
+        &svg,
+        &picture::LearningCurves::of(
+            &runs,
+            [
+                nominal_limit().total_j_per_l(),
+                drift_limit().total_j_per_l(),
+            ],
+        ),
+    )?;
+    let timelines = args.out.join("actuator_timelines.svg");
+    let plant = PlantConstants::default();
+    ecoscan::plot::write_svg(
+        &timelines,
+        &timeline::ActuatorTimelines {
+            columns: runs
+                .iter()
+                .map(|r| timeline::Column {
+                    name: r.report.controller,
+                    episode: r.report.episode_records.len(),
+                    samples: &r.last_episode.samples,
+                })
+                .collect(),
+            cycle_s: TrainScan::default().cycle_s,
+            belt_max_rpm: plant.belt_conveyor.max_rpm,
+            buffer_3_max_l: plant.buffer_volume_l,
+        },
+    )?;
     let report_path = args.out.join("report.json");
     write_json(
         &report_path,
@@ -255,7 +287,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         args.window,
     );
     println!();
-    println!("picture: {}", svg.display());
+    println!("pictures: {}", svg.display());
+    println!("          {}", timelines.display());
     println!("report:  {}", report_path.display());
     println!("simulator logs: {}", args.out.join("sim-*.log").display());
     println!("wall time {:.1} s", started.elapsed().as_secs_f64());
@@ -392,6 +425,7 @@ fn lockstep_phase(
     bar.set_prefix(name.to_owned());
     // (energy kJ, volume L) of the episodes so far, for the bar's trailing J/L.
     let mut so_far: Vec<(f64, f64)> = Vec::with_capacity(episodes as usize);
+    let mut last_episode = timeline::Recorder::new((EPISODE_S / cycle_s).round() as usize + 1);
     let mut lost_in_a_row = 0u32;
     while scanner.scans() < total_scans {
         if stop.load(Ordering::Relaxed) {
@@ -403,6 +437,9 @@ fn lockstep_phase(
             bail!("interrupted during {name}");
         }
         let outcome = scanner.scan(&mut transport, timing::now_ns());
+        if so_far.len() + 1 == episodes as usize {
+            last_episode.record(&outcome, scanner.image(), &stock);
+        }
         if embodied_kj.is_empty() || outcome.episode.is_some() {
             embodied_kj.push(stock.stock(scanner.image()).embodied_kj(&values));
         }
@@ -470,6 +507,7 @@ fn lockstep_phase(
         nominal,
         drift,
         wall_s: started.elapsed().as_secs_f64(),
+        last_episode,
     })
 }
 

@@ -3,7 +3,7 @@
 //! the change (0 = the last nominal one), so runs of different lengths line up where the
 //! plant drifts (a vertical line) — each episode as a thin line, the trailing mean over the
 //! comparison window in bold, and each phase's window mean (inventory-corrected, the table's
-//! J/L) dashed across its side of the change. A legend beside the plot names each controller
+//! J/L) dashed across its side of the change, the plant's energy limit dotted in black. A legend beside the plot names each controller
 //! with its two window means. Drawn with [`ecoscan::plot`] like `ecoscan train`'s figures.
 
 use ecoscan::eval::{j_per_l, trailing_means};
@@ -36,11 +36,14 @@ struct Curve<'a> {
 /// The learning curves of the demo's lockstep runs.
 pub struct LearningCurves<'a> {
     curves: Vec<Curve<'a>>,
+    /// The plant's energy limit before and after the change (J/L).
+    limits: [f64; 2],
 }
 
 impl<'a> LearningCurves<'a> {
-    /// The curves of `runs`, in their order.
-    pub fn of(runs: &'a [ControllerRun]) -> LearningCurves<'a> {
+    /// The curves of `runs`, in their order, with the plant's energy `limits` before and
+    /// after the change (J/L).
+    pub fn of(runs: &'a [ControllerRun], limits: [f64; 2]) -> LearningCurves<'a> {
         let curves = runs
             .iter()
             .map(|r| {
@@ -61,7 +64,7 @@ impl<'a> LearningCurves<'a> {
                 }
             })
             .collect();
-        LearningCurves { curves }
+        LearningCurves { curves, limits }
     }
 }
 
@@ -92,7 +95,8 @@ impl Picture for LearningCurves<'_> {
                 .flat_map(|c| c.episodes.iter().copied().chain(c.window_mean)),
             1.0,
         );
-        let y = y.start.max(0.0)..y.end;
+        // Up to twice the higher limit: the first episodes' start-up would squash the rest.
+        let y = y.start.max(0.0)..y.end.min(2.0 * self.limits[0].max(self.limits[1]));
         let mut chart = frame(
             &plot,
             None,
@@ -104,6 +108,23 @@ impl Picture for LearningCurves<'_> {
                 [(0.5, y.start), (0.5, y.end)],
                 BLACK.stroke_width(2),
             ))
+            .map_err(drawing)?;
+        for (from, to, limit) in [(x_start, 0.5, self.limits[0]), (0.5, x_end, self.limits[1])] {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(from, limit), (to, limit)],
+                    2,
+                    3,
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(drawing)?;
+        }
+        chart
+            .draw_series([Text::new(
+                "energy limit (dotted)",
+                (x_start + 2.0, self.limits[0]),
+                (FONT, 12).into_font().color(&BLACK),
+            )])
             .map_err(drawing)?;
         chart
             .draw_series([Text::new(

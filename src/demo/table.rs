@@ -95,6 +95,12 @@ fn print_phase(
         reference.rule_vs_limit,
         reference.energy_vs_limit,
     );
+    if saving_pct(limit_j_per_l, best_fixed) < 1.0 {
+        println!(
+            "  The fixed programs are at the limit on this plant: there is nothing left to learn, \
+             and the learner's search costs it."
+        );
+    }
     if below {
         println!(
             "  * below 1 within its ± bound: over TCP the vacuum pumps' containers, which have no \
@@ -111,7 +117,7 @@ fn trips_by_name(t: &InterlockTrips) -> String {
         .map(|&id| (t.get(id), id.name()))
         .filter(|(n, _)| *n > 0)
         .collect();
-    named.sort_by(|a, b| b.0.cmp(&a.0));
+    named.sort_by_key(|&(n, _)| std::cmp::Reverse(n));
     if named.is_empty() {
         return "none".into();
     }
@@ -169,8 +175,9 @@ pub fn print_results(
     println!();
     println!(
         "Interlock trips (an interlock overriding a command so nothing overflows; for \
-         paper-baseline they are how it runs: its conveyors and pumps are on and the interlocks \
-         stop them at full levels): {}",
+         paper-baseline they are how it runs: its conveyors and pumps are always on and the \
+         interlocks stop them at full levels; for the learner they stop what its search would \
+         overfill): {}",
         runs.iter()
             .map(|r| format!(
                 "{}: {}",
