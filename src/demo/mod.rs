@@ -13,10 +13,10 @@
 //!    reproducible from the seed. This is [`Scanner::run`]'s virtual-clock loop, driven here
 //!    one scan at a time so the progress bar can show each finished episode.
 //! 2. **reference**: the same plant and episodes co-simulated in-process by `ecoscan train`'s
-//!    jobs ([`ecoscan::train::run_jobs`]), whose stock is the simulator's ground truth: the
-//!    fixed programs' exact figures, so the line under each table can say how much any
-//!    controller could save against them (the TCP figures carry the bound of the stock the
-//!    device cannot show).
+//!    jobs ([`ecoscan::train::run_jobs`], one seed, its 100 ms device step), whose stock is
+//!    the simulator's ground truth: the fixed programs' exact figures, so the line under each
+//!    table can say how much any controller could save against them (the TCP figures carry
+//!    the bound of the stock the device cannot show).
 //! 3. **realtime**: a simulator stepping on its own clock at `--speed` (default 10 plant
 //!    seconds per wall second), the scan on [`Clock::Realtime`] with the runtime's measured
 //!    real-time settings ([`RtConfig::measured_best`]: SCHED_FIFO 80 on the last CPU), the
@@ -29,13 +29,15 @@
 //! ten 10 ms simulator steps per scan), so its learner is the one the README's Results
 //! measure. The comparison table is over the last `--window` episodes of each controller
 //! before the change and the last `--window` of the run (the learner's after learning, the
-//! baselines' after their start-up), on the basis of `train`'s summary: the device's total energy per episode, the same corrected for the change of the
-//! stock the level sensors show (valued at the stages' best J/L), energy per litre and its
-//! ratio to the plant's energy limit, volume, spill, shortfall, and the reduction per litre
-//! against `paper-baseline` ([`ecoscan::eval::WindowMeans`]).
+//! baselines' after their start-up), on the basis of `train`'s summary: the device's total
+//! energy per episode, the same corrected for the change of the stock the level sensors show
+//! (valued at the stages' best J/L of the nominal plant, as `train` values it), energy per
+//! litre and its ratio to the limit of the plant in force (nominal, drifted), volume, spill,
+//! shortfall, and the reduction per litre against `paper-baseline`
+//! ([`ecoscan::eval::WindowMeans`]).
 //!
 //! - [`sim_child`]: the simulator processes and the signal watcher that stops them.
-//! - [`table`]: the comparison table and the scan statistics.
+//! - [`table`]: the two comparison tables, the interlock trips and the scan statistics.
 //! - [`picture`]: the picture `learning_curves.svg`, the learning curves across the change.
 //! - [`timeline`]: the picture `actuator_timelines.svg`, the last episode of each controller
 //!   scan by scan.
