@@ -8,7 +8,7 @@
 //! before the run ([`Recorder::new`]): recording never allocates.
 
 use ecoscan::eval::SensedStock;
-use ecoscan::plot::{DrawError, FONT, PALETTE, Picture, drawing, frame};
+use ecoscan::plot::{DrawError, FONT, PALETTE, Picture, drawing, frame, frame_with_y_labels};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use runtime::image::Image;
@@ -139,11 +139,13 @@ impl Picture for ActuatorTimelines<'_> {
             ))
             .map_err(drawing)?;
             // On times: one lane per on/off actuator.
-            let mut lanes = frame(
+            // The lanes are named on the chart; no numbers on their axis.
+            let mut lanes = frame_with_y_labels(
                 &rows[1],
                 None,
                 (0.0..t_end, "s"),
-                (-0.5..LANES.len() as f64 - 0.5, "on (lanes)"),
+                (-0.5..LANES.len() as f64 - 0.5, "on"),
+                Some(&|_| String::new()),
             )?;
             for (lane, name) in LANES.iter().enumerate() {
                 let y = lane as f64;

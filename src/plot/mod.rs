@@ -186,8 +186,25 @@ where
 pub fn frame<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: Option<&str>,
+    x: (Range<f64>, &str),
+    y: (Range<f64>, &str),
+) -> Result<Chart<'a, DB>, DrawError>
+where
+    DB::ErrorType: 'static,
+{
+    frame_with_y_labels(area, caption, x, y, None)
+}
+
+/// [`frame`] with the y axis' labels from `y_label` (e.g. names of lanes) instead of numbers.
+///
+/// # Errors
+/// The backend's drawing error.
+pub fn frame_with_y_labels<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: Option<&str>,
     (x, x_desc): (Range<f64>, &str),
     (y, y_desc): (Range<f64>, &str),
+    y_label: Option<&dyn Fn(&f64) -> String>,
 ) -> Result<Chart<'a, DB>, DrawError>
 where
     DB::ErrorType: 'static,
@@ -202,14 +219,15 @@ where
         .y_label_area_size(70)
         .build_cartesian_2d(x, y)
         .map_err(drawing)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x_desc)
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc(y_desc)
-        .label_style((FONT, 14))
-        .draw()
-        .map_err(drawing)?;
+        .label_style((FONT, 14));
+    if let Some(f) = y_label {
+        mesh.y_label_formatter(f);
+    }
+    mesh.draw().map_err(drawing)?;
     Ok(chart)
 }
 
