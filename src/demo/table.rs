@@ -79,23 +79,23 @@ fn print_phase(
             vs
         );
     }
-    let best_fixed = reference
-        .paper_baseline
-        .energy_j_per_l
-        .mean
-        .min(reference.rule.energy_j_per_l.mean);
+    let pb = reference.paper_baseline.energy_j_per_l.mean;
+    let rule = reference.rule.energy_j_per_l.mean;
+    let learned = reference.learned.energy_j_per_l.mean;
     println!(
         "  The limit, {limit_j_per_l:.1} J/L, is every stage at its best specific energy (eq. 34): no \
-         controller can do better. Against the better fixed program any controller could save at \
-         most {:.1} %; the learner saved {:+.1} % (in-process, exact stock: paper-baseline {:.3}, \
-         rule {:.3}, learner {:.3} x limit).",
-        saving_pct(limit_j_per_l, best_fixed),
-        saving_pct(reference.learned.energy_j_per_l.mean, best_fixed),
+         controller can do better. Against the fixed programs any controller could save at most \
+         {:.1} % (paper-baseline) / {:.1} % (rule); the learner saved {:+.1} % / {:+.1} % \
+         (in-process, exact stock: paper-baseline {:.3}, rule {:.3}, learner {:.3} x limit).",
+        saving_pct(limit_j_per_l, pb),
+        saving_pct(limit_j_per_l, rule),
+        saving_pct(learned, pb),
+        saving_pct(learned, rule),
         reference.paper_baseline_vs_limit,
         reference.rule_vs_limit,
         reference.energy_vs_limit,
     );
-    if saving_pct(limit_j_per_l, best_fixed) < 1.0 {
+    if saving_pct(limit_j_per_l, pb.min(rule)) < 1.0 {
         println!(
             "  The fixed programs are at the limit on this plant: there is nothing left to learn, \
              and the learner's search costs it."
