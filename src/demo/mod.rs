@@ -253,7 +253,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         ),
     )?;
     let timelines = args.out.join("actuator_timelines.svg");
-    let plant = PlantConstants::default();
+    let plant = map_lockstep.plant();
     ecoscan::plot::write_svg(
         &timelines,
         &timeline::ActuatorTimelines {
@@ -320,8 +320,8 @@ fn reference(args: &DemoArgs, map: &IoMap) -> anyhow::Result<Reference> {
     );
     eprintln!("reference: the same plant in-process (ground-truth stock), as `ecoscan train`");
     Ok(Reference {
-        nominal: summarize(&run_jobs(map, &nominal)?, &nominal, 1),
-        drift: summarize(&run_jobs(map, &drift)?, &drift, 1),
+        nominal: summarize(&run_jobs(map, &nominal)?, &nominal, 1, map.plant()),
+        drift: summarize(&run_jobs(map, &drift)?, &drift, 1, map.plant()),
     })
 }
 
