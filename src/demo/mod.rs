@@ -74,7 +74,8 @@ use sim_child::{Registry, SimChild, watch_signals};
 
 /// Episode length (s of plant time), the paper's 15 s (section 5.4).
 const EPISODE_S: f64 = 15.0;
-/// Scan period (s of plant time).
+/// Scan period of the realtime phase (s of plant time); the lockstep phases scan at
+/// [`TrainScan`]'s cycle.
 const CYCLE_S: f64 = 0.010;
 
 /// Arguments of `ecoscan demo` (all defaulted: `ecoscan` alone runs the defaults).
@@ -93,8 +94,8 @@ pub struct DemoArgs {
     /// fill and drain over minutes, so short runs would average part of a cycle).
     #[arg(long, default_value_t = 100)]
     baseline_episodes: u32,
-    /// Episodes at the end of each run that the comparison table averages (the first ones
-    /// hold the start-up from the initial buffer levels).
+    /// Episodes at the end of each phase (nominal, drifted) that its table averages (the
+    /// first ones hold the start-up from the initial buffer levels, or from the change).
     #[arg(long, default_value_t = 50)]
     window: u32,
     /// Wall seconds of the realtime phase (0 = skip it).
