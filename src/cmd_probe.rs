@@ -115,7 +115,9 @@ fn quality_name(q: Quality) -> &'static str {
 fn raw_text(signal: &Signal, raw: u32, words: &[u16]) -> String {
     let hex: Vec<String> = words.iter().map(|w| format!("0x{w:04x}")).collect();
     let value = match signal.data_type {
-        DataType::Bool => return raw.to_string(),
+        DataType::Bool if signal.table.is_bit() => return raw.to_string(),
+        // A bit of a register: the bit, then the register it was taken from.
+        DataType::Bool => raw.to_string(),
         DataType::I16 => (raw as u16 as i16).to_string(),
         DataType::I32 => (raw as i32).to_string(),
         DataType::F32 => f32::from_bits(raw).to_string(),

@@ -5,6 +5,10 @@
 //! differences of `raw` with `wrapping_sub`), a [`Quality`] and `time_ns`, the caller's plant
 //! or wall time of the exchange that produced it. The image never reads a clock.
 //!
+//! A `bool` that is a bit of a register (`bit = N` in the map) is that bit of the register's
+//! word, decoded with the quality of the request that read the register like any tag; bits
+//! sharing a register share one read.
+//!
 //! Quality rules, per request of the [`Plan`]:
 //! - answered and decoded: [`Quality::Good`]; a non-finite `f32`, a non-finite engineering
 //!   value or one outside the signal's `min`/`max` is [`Quality::Bad`] (a non-finite value is
@@ -173,6 +177,8 @@ struct Codec {
     access: Access,
     min: Option<f64>,
     max: Option<f64>,
+    /// The bit of the register, for a `bool` in a register table.
+    bit: Option<u8>,
 }
 
 impl Codec {
@@ -186,12 +192,17 @@ impl Codec {
             access: s.access,
             min: s.min,
             max: s.max,
+            bit: s.bit,
         }
     }
 
     fn combine(&self, words: &[u16]) -> Option<u32> {
         match (self.data_type.width(), words) {
-            (1, [w, ..]) => Some(u32::from(*w)),
+            (1, [w, ..]) => Some(match self.bit {
+                // A packed status bit: 0 is the least significant bit of the register.
+                Some(b) => u32::from((*w >> b) & 1),
+                None => u32::from(*w),
+            }),
             (2, [a, b, ..]) => Some(match self.word_order {
                 WordOrder::Big => (u32::from(*a) << 16) | u32::from(*b),
                 WordOrder::Little => (u32::from(*b) << 16) | u32::from(*a),

@@ -6,7 +6,9 @@
 //! registers the map does not own). A run is split so that no request exceeds the spec's
 //! quantity limits (Modbus Application Protocol Specification V1.1b3 section 6: read 2000
 //! bits / 125 registers, write 1968 coils / 123 registers), and never inside a 32-bit signal,
-//! so a value is always read or written by one request (no torn values).
+//! so a value is always read or written by one request (no torn values). Bits of one
+//! register (`bit = N`) share its span: the register is read once, by one request, however
+//! many of its bits are mapped.
 //!
 //! Inputs are the signals with `access = read` (any table, FC 1–4); outputs are the signals
 //! with `access = write` (coils FC 15, holding registers FC 16). Outputs the caller names as

@@ -109,8 +109,32 @@ pub enum MapErrorKind {
         /// First shared address.
         address: u16,
     },
+    /// Two bits of one register at the same bit.
+    #[error("is the same bit as signal \"{other}\" ({table} {address} bit {bit})")]
+    SameBit {
+        /// The signal defined earlier in the file.
+        other: String,
+        /// The table.
+        table: Table,
+        /// The register.
+        address: u16,
+        /// The bit.
+        bit: u8,
+    },
+    /// `bit` on a signal that is not a `bool` in a register table.
+    #[error(
+        "applies to type bool in a register table (input_register or holding_register) only, not {0}"
+    )]
+    BitNotApplicable(String),
+    /// `bit` on an output.
+    #[error(
+        "a bit of a register can only be read (writing one bit would rewrite the whole register); access must be \"read\""
+    )]
+    BitOnOutput,
     /// `bool` in a register table.
-    #[error("type bool needs a bit table (coil or discrete_input), not {0}")]
+    #[error(
+        "type bool needs a bit table (coil or discrete_input), not {0}; a bit of a register needs `bit = N`"
+    )]
     BoolInRegisterTable(Table),
     /// A register type in a bit table.
     #[error(

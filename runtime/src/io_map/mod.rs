@@ -49,10 +49,13 @@
 //! - `min`, `max` (finite, min < max): the engineering range. An input outside it is
 //!   [`Quality::Bad`](crate::image::Quality::Bad); an output is clamped into it.
 //! - `description`: free text for the register table.
+//! - `bit` (0..=[`MAX_BIT`]): a `bool` that is one bit of a register (0 = least significant),
+//!   as PLCs pack status words; read access only. The register is read once however many of
+//!   its bits are mapped; two signals on one bit overlap, distinct bits of a register do not.
 //!
-//! Engineering value = raw × scale + offset. `bool` signals live only in the bit tables
-//! (coils, discrete inputs) and take no scale, offset, min or max; every other type lives only
-//! in the register tables (spec section 4.3).
+//! Engineering value = raw × scale + offset. `bool` signals live in the bit tables (coils,
+//! discrete inputs), or in a register table with `bit`, and take no scale, offset, min or max;
+//! every other type lives only in the register tables (spec section 4.3).
 //!
 //! A signal the control program needs but the file lacks is reported with the file and the
 //! signal's name, without a line (it is on none), before the errors that have one.
@@ -63,7 +66,8 @@
 //! # Guarantees
 //!
 //! A validated [`IoMap`] has unique names, addresses that fit the 16-bit address space
-//! (computed with `checked_add`), no overlapping signals within a table, types that agree with
+//! (computed with `checked_add`), no overlapping signals within a table (distinct bits of
+//! one register do not overlap), types that agree with
 //! their table, finite non-zero scales, and every signal the control program declared as
 //! [`Required`]. Nothing here panics on file contents; indexing an `IoMap` with a
 //! [`SignalId`] from another map panics (ids are only made by the map they index).
@@ -103,7 +107,7 @@ pub use plant::{BeltConstants, PlantConstants, PumpConstants, plant_listing};
 pub use table::{register_table, register_table_csv};
 pub use types::{
     Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
-    Kind, MAX_MAX_GAP, MAX_NAME_LEN, Required, Signal, SignalId, WordOrder,
+    Kind, MAX_BIT, MAX_MAX_GAP, MAX_NAME_LEN, Required, Signal, SignalId, WordOrder,
 };
 
 use position::{Lines, serde_error};

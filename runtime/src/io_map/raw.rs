@@ -46,6 +46,7 @@ pub(super) struct RawSignal {
     pub(super) max: Option<Spanned<f64>>,
     pub(super) description: Option<Spanned<String>>,
     pub(super) max_rate: Option<Spanned<f64>>,
+    pub(super) bit: Option<Spanned<i64>>,
 }
 
 /// `[plant]`: every key a number (see [`super::plant`] for the keys and their units).

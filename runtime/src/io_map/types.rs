@@ -20,6 +20,8 @@ pub const DEFAULT_RECONNECT_CAP_MS: u32 = 2_000;
 /// Largest accepted `max_gap`: one less than the read limit of 125 registers (spec 6.3), so
 /// that a gap always leaves room for a register on either side.
 pub const MAX_MAX_GAP: u16 = MAX_READ_REGISTERS - 1;
+/// Highest accepted `bit`: a register holds 16 bits (Modbus spec 4.3).
+pub const MAX_BIT: u8 = 15;
 /// Longest accepted signal name, in bytes.
 pub const MAX_NAME_LEN: usize = 64;
 
@@ -192,6 +194,10 @@ pub struct Signal {
     /// Largest plausible increase of a counter, engineering units per second of plant
     /// time (integer types only; checked on the process image's counters).
     pub max_rate: Option<f64>,
+    /// For a `bool` in a register table: the bit of its register (0 = least significant),
+    /// as PLCs pack status words. `None` for every other signal. Such a bit is always an
+    /// input: writing one bit would need a read-modify-write of the whole register.
+    pub bit: Option<u8>,
     /// Line of the signal's `[[signal]]` header in the file.
     pub line: usize,
 }
@@ -240,9 +246,14 @@ impl Signal {
         }
     }
 
-    /// The 1-based notation of the first entry, e.g. `40001` for holding register 0.
+    /// The 1-based notation of the first entry, e.g. `40001` for holding register 0, and
+    /// `30003.2` for bit 2 of input register 2.
     pub fn notation(&self) -> String {
-        notation(self.table, self.address)
+        let register = notation(self.table, self.address);
+        match self.bit {
+            Some(b) => format!("{register}.{b}"),
+            None => register,
+        }
     }
 }
 

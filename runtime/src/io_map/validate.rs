@@ -22,8 +22,8 @@ use super::position::Lines;
 use super::raw::{RawDevice, RawFile, RawPlant, RawSignal};
 use super::{
     Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
-    IoMap, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, PlantConstants, Required,
-    Signal, WordOrder,
+    IoMap, MAX_BIT, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, PlantConstants,
+    Required, Signal, WordOrder,
 };
 use crate::modbus::Table;
 
@@ -52,6 +52,8 @@ struct KeyLines {
     data_type: usize,
     /// `None` when `access` is not written (the table's default applies).
     access: Option<usize>,
+    /// Line of `bit` (the header when absent).
+    bit: usize,
 }
 
 pub(super) struct Validator<'a> {
@@ -313,6 +315,7 @@ impl<'a> Validator<'a> {
             address: self.line_of(&raw.address).unwrap_or(header),
             data_type: self.line_of(&raw.data_type).unwrap_or(header),
             access: self.line_of(&raw.access),
+            bit: self.line_of(&raw.bit).unwrap_or(header),
         };
 
         let table = self.key(at, "table", &raw.table, Absent::Required, |t| {
@@ -327,7 +330,8 @@ impl<'a> Validator<'a> {
 
         // Type against table (spec 4.3: bits in coils/discrete inputs, words in registers).
         if let (Some(t), Some(ty)) = (table, data_type) {
-            let mismatch = if ty == DataType::Bool && !t.is_bit() {
+            // A bool in a register table is a bit of it when `bit` is written (checked below).
+            let mismatch = if ty == DataType::Bool && !t.is_bit() && raw.bit.is_none() {
                 Some(MapErrorKind::BoolInRegisterTable(t))
             } else if ty != DataType::Bool && t.is_bit() {
                 Some(MapErrorKind::NumberInBitTable {
@@ -428,6 +432,21 @@ impl<'a> Validator<'a> {
                 (Some(access), _) => Ok(access),
             },
         );
+        let bit = self.key(at, "bit", &raw.bit, Absent::Default(None), |&n| {
+            match (data_type, table) {
+                (Some(ty), _) if ty != DataType::Bool => {
+                    return Err(MapErrorKind::BitNotApplicable(format!("type {ty}")));
+                }
+                (_, Some(t)) if t.is_bit() => {
+                    return Err(MapErrorKind::BitNotApplicable(t.name().to_string()));
+                }
+                _ => {}
+            }
+            if access == Some(Access::Write) {
+                return Err(MapErrorKind::BitOnOutput);
+            }
+            ranged::<u8>(n, 0..=i64::from(MAX_BIT)).map(Some)
+        });
 
         let (
             Some(name),
@@ -439,8 +458,9 @@ impl<'a> Validator<'a> {
             Some(word_order),
             Some(access),
             Some(max_rate),
+            Some(bit),
         ) = (
-            name, table, address, data_type, scale, offset, word_order, access, max_rate,
+            name, table, address, data_type, scale, offset, word_order, access, max_rate, bit,
         )
         else {
             return None;
@@ -463,6 +483,7 @@ impl<'a> Validator<'a> {
                 max,
                 description: raw.description.map(Spanned::into_inner).unwrap_or_default(),
                 max_rate,
+                bit,
                 line: header,
             },
             lines,
@@ -522,6 +543,9 @@ impl<'a> Validator<'a> {
         // can overlap it: O(n log n) for the whole map.
         let mut names: HashMap<String, usize> = HashMap::with_capacity(raw.signal.len());
         let mut taken: [BTreeMap<u32, (u32, usize)>; 4] = Default::default();
+        // Bits of registers: (table, register, bit) -> index. Only the first bit signal of a
+        // register is in `taken`; the others share its span.
+        let mut bits: HashMap<(usize, u16, u8), usize> = HashMap::new();
         for (i, rs) in raw.signal.into_iter().enumerate() {
             let Some((sig, lines)) = self.signal(i + 1, rs) else {
                 continue;
@@ -539,6 +563,25 @@ impl<'a> Validator<'a> {
             let clash = before
                 .filter(|&(&start, &(end, _))| ranges_overlap(&(start..end), &span))
                 .map(|(&start, &(_, idx))| (start, idx));
+            let other_bit = clash.and_then(|(_, idx)| signals[idx].0.bit);
+            if let (Some(bit), Some(_)) = (sig.bit, other_bit) {
+                // Both are bits of the same register (a bit spans its one register).
+                let key = (sig.table.index(), sig.address, bit);
+                if let Some(&idx) = bits.get(&key) {
+                    let kind = MapErrorKind::SameBit {
+                        other: signals[idx].0.name.clone(),
+                        table: sig.table,
+                        address: sig.address,
+                        bit,
+                    };
+                    self.push(lines.bit, &subject, "bit", kind);
+                    continue;
+                }
+                bits.insert(key, signals.len());
+                names.insert(sig.name.clone(), signals.len());
+                signals.push((sig, lines));
+                continue;
+            }
             if let Some((start, idx)) = clash {
                 let kind = MapErrorKind::Overlap {
                     other: signals[idx].0.name.clone(),
@@ -549,6 +592,9 @@ impl<'a> Validator<'a> {
                 continue;
             }
             table.insert(span.start, (span.end, signals.len()));
+            if let Some(bit) = sig.bit {
+                bits.insert((sig.table.index(), sig.address, bit), signals.len());
+            }
             names.insert(sig.name.clone(), signals.len());
             signals.push((sig, lines));
         }
