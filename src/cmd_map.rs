@@ -1,11 +1,14 @@
 //! `ecoscan map check|table FILE`: validate an io_map.toml, or print the register table an
-//! engineer hands to a PLC programmer (text, or CSV for PLC tooling).
+//! engineer hands to a PLC programmer (text, or CSV for PLC tooling). `ecoscan map signals`:
+//! the signals the control program reads and writes, with their class, from the one
+//! description ([`runtime::process::SIGNALS`]).
 
 use std::path::PathBuf;
 
 use anyhow::anyhow;
 use clap::Subcommand;
 use runtime::io_map::{IoMap, plant_listing, register_table, register_table_csv};
+use runtime::process::{Class, SIGNALS, SignalKind};
 
 /// Subcommands of `ecoscan map`.
 #[derive(Debug, Subcommand)]
@@ -25,6 +28,10 @@ pub enum MapCommand {
         #[arg(long)]
         csv: bool,
     },
+    /// List the signals the control program knows by name: required (a map without them
+    /// is refused), optional (used when mapped), reported (evaluation only) and lockstep
+    /// (required by the stepping clocks), with what the map must declare for each.
+    Signals,
 }
 
 /// Run `ecoscan map ...`.
@@ -48,8 +55,66 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
                 print!("{}", register_table(&map));
             }
         }
+        MapCommand::Signals => print!("{}", signal_table()),
     }
     Ok(())
+}
+
+/// [`SIGNALS`] as an aligned table, by class (required, optional, reported, lockstep), in
+/// description order within a class: class, io_map name, what the map must declare, the
+/// program's access, the doc.
+pub fn signal_table() -> String {
+    const CLASSES: [Class; 4] = [
+        Class::Required,
+        Class::Optional,
+        Class::Reported,
+        Class::Lockstep,
+    ];
+    let rows: Vec<[String; 5]> = CLASSES
+        .iter()
+        .flat_map(|&class| SIGNALS.iter().filter(move |s| s.class == class))
+        .map(|s| {
+            let declare = match s.kind {
+                SignalKind::Bit => "bool".to_owned(),
+                SignalKind::Number => "number".to_owned(),
+                SignalKind::Counter => "integer counter".to_owned(),
+                SignalKind::StatusBit(n) => format!("number (bit {n} used)"),
+            };
+            [
+                s.class.name().to_owned(),
+                s.name.to_owned(),
+                declare,
+                s.access.name().to_owned(),
+                s.doc().split_whitespace().collect::<Vec<_>>().join(" "),
+            ]
+        })
+        .collect();
+    let header = ["class", "signal", "map declares", "access", "meaning"];
+    let mut widths = header.map(str::len);
+    for row in &rows {
+        for (w, cell) in widths.iter_mut().zip(row) {
+            *w = (*w).max(cell.chars().count());
+        }
+    }
+    let line = |cells: [&str; 5]| {
+        let mut l = String::new();
+        for (i, cell) in cells.iter().enumerate() {
+            if i > 0 {
+                l.push_str("  ");
+            }
+            l.push_str(cell);
+            l.extend(std::iter::repeat_n(' ', widths[i] - cell.chars().count()));
+        }
+        format!("{}\n", l.trim_end())
+    };
+    let mut out = line(header);
+    out.push_str(&line(
+        widths.map(|w| "-".repeat(w)).each_ref().map(String::as_str),
+    ));
+    for row in &rows {
+        out.push_str(&line(row.each_ref().map(String::as_str)));
+    }
+    out
 }
 
 /// Load and validate a map with every signal the control program needs.

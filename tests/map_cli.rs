@@ -1,6 +1,6 @@
 //! `ecoscan map check`: a valid map prints the plant the control program will know (every
 //! `[plant]` key with its unit, defaults filled in); an invalid one exits non-zero with every
-//! error, an unknown key among them.
+//! error, an unknown key among them. `ecoscan map signals` is what README lists.
 
 use std::process::Command;
 
@@ -55,4 +55,37 @@ fn map_check_reports_every_error_an_unknown_key_included() {
         "{stderr}"
     );
     std::fs::remove_dir_all(&dir).expect("remove the temp dir");
+}
+
+/// README's "The signals the control program knows" is `ecoscan map signals` to the letter,
+/// and its table of the simulator's status bits names each bit as `plant_sim` defines it.
+#[test]
+fn readme_lists_the_control_programs_signals_and_the_status_bits() {
+    let out = ecoscan(&["map", "signals"]);
+    assert!(out.status.success());
+    let listed = String::from_utf8_lossy(&out.stdout);
+    for name in ["buffer_1_empty", "watchdog_tripped", "step"] {
+        assert!(listed.contains(name), "{listed}");
+    }
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"))
+        .expect("README.md");
+    let block = readme
+        .split_once("<!-- ecoscan map signals -->\n```text\n")
+        .and_then(|(_, rest)| rest.split_once("```\n<!-- end ecoscan map signals -->"))
+        .map(|(block, _)| block)
+        .expect("README has the map signals block");
+    assert_eq!(
+        block, listed,
+        "README's signal list is stale: paste `ecoscan map signals`"
+    );
+    use plant_sim::layout::status;
+    for (mask, name) in [
+        (status::WATCHDOG_TRIPPED, "WATCHDOG_TRIPPED"),
+        (status::LOCKSTEP, "LOCKSTEP"),
+        (status::AIR_COUNTED, "AIR_COUNTED"),
+        (status::VALUE_CLAMPED, "VALUE_CLAMPED"),
+    ] {
+        let row = format!("| {} | `{name}` |", mask.trailing_zeros());
+        assert!(readme.contains(&row), "README lacks {row}");
+    }
 }
