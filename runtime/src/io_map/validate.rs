@@ -4,8 +4,9 @@
 //! is reported missing at its section's header line; a present key is checked, and a failed
 //! check is reported at the key's own line with the key's name. The `[plant]` keys go through it
 //! too, driven by their key tables (`super::plant`). Checks that span keys (type
-//! against table, the span against the address space, `min` against `max`) and the checks
-//! across signals (unique names, overlaps) follow. Validation goes on past the first error and
+//! against table, the span against the address space, `min` against `max`, `bit` against type,
+//! table and access) and the checks across signals (unique names, overlaps; distinct bits of
+//! one register share it, the same bit twice is refused) follow. Validation goes on past the first error and
 //! returns every error in line order; the required signals are checked once the map is
 //! otherwise valid.
 //!
