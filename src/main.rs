@@ -43,7 +43,7 @@ enum Command {
     /// Learn on the co-simulated plant (in process, virtual clock) and compare with the
     /// baselines: episodes.csv, summary.json, paper fig. 4-6.
     Train(cmd_train::TrainArgs),
-    /// Validate an io_map.toml or print its register table.
+    /// Validate an io_map.toml, print its register table, or list the control program's signals.
     #[command(subcommand)]
     Map(cmd_map::MapCommand),
     /// The main job (also what `ecoscan` alone runs): simulator process, scan loop over
