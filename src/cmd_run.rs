@@ -10,7 +10,9 @@ use clap::{Args, ValueEnum};
 use runtime::control::retained::RetainedLearner;
 use runtime::control::{ControlConfig, ControllerKind, PlantConstants, default_learner};
 use runtime::process::required_signals;
-use runtime::scan::{Clock, RunReport, ScanConfig, Scanner};
+use runtime::scan::{
+    Clock, DeviceClock, RunReport, ScanConfig, Scanner, check_clock, device_clock,
+};
 use runtime::timing::{RtConfig, WakeStrategy};
 use runtime::transport::{ModbusTcp, TcpConfig};
 
@@ -20,6 +22,10 @@ use crate::run_events::{init_logging, run_with_events, status_line_wanted};
 /// The scan's clock on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ClockArg {
+    /// Lockstep when the device's status word says it waits for steps, realtime otherwise
+    /// (a device without a `status` signal in the map, as a real plant); when the status
+    /// cannot be read, lockstep if the map has a `step` signal.
+    Auto,
     /// The device steps on its own; the scan keeps wall-clock deadlines.
     Realtime,
     /// Each scan writes the device's step register, then reads: reproducible over TCP.
@@ -56,7 +62,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 10.0)]
     device_step_ms: f64,
     /// Clock.
-    #[arg(long, value_enum, default_value = "lockstep")]
+    #[arg(long, value_enum, default_value = "auto")]
     clock: ClockArg,
     /// Plant seconds per wall second (the device's --speed in realtime; pacing in lockstep).
     #[arg(long, default_value_t = 1.0)]
@@ -88,15 +94,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if !(args.speed.is_finite() && args.speed > 0.0) {
         bail!("--speed {}: must be a positive number", args.speed);
     }
-    let clock = match args.clock {
-        ClockArg::Realtime => Clock::Realtime { speed: args.speed },
-        ClockArg::Lockstep => Clock::Lockstep { speed: args.speed },
-    };
-    let mut map = runtime::io_map::IoMap::load(&args.map, required_signals(clock.steps()))
+    let stepping = args.clock == ClockArg::Lockstep;
+    let mut map = runtime::io_map::IoMap::load(&args.map, required_signals(stepping))
         .map_err(|errors| anyhow::anyhow!("{errors}"))?;
     if let Some(addr) = args.device {
         map.set_device_addr(addr);
     }
+    let clock = choose_clock(&map, args.clock, args.speed)?;
     let plant = *map.plant();
     if args.retain.is_some() && args.controller != ControllerKind::Learner {
         bail!(
@@ -170,6 +174,36 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     bail!("the run failed: {}", why.join("; "))
 }
 
+/// The clock of the run: the one asked for, checked against what the device's status word
+/// says (read once, on a connection of its own), or the one the device runs (`auto`).
+fn choose_clock(map: &runtime::io_map::IoMap, arg: ClockArg, speed: f64) -> anyhow::Result<Clock> {
+    let mut probe = ModbusTcp::new(TcpConfig::from_device(map.device()))
+        .context("cannot start the Modbus TCP client")?;
+    let device = device_clock(map, &mut probe, runtime::timing::now_ns())?;
+    if let DeviceClock::Unknown { error, .. } = device {
+        let why = error.map_or_else(|| "no answer".to_owned(), |e| e.to_string());
+        eprintln!("warning: the device's clock could not be read from its status word ({why})");
+    }
+    let steps = match arg {
+        ClockArg::Auto => device.auto_steps(),
+        ClockArg::Lockstep => true,
+        ClockArg::Realtime => false,
+    };
+    let clock = if steps {
+        Clock::Lockstep { speed }
+    } else {
+        Clock::Realtime { speed }
+    };
+    if let Err(mismatch) = check_clock(clock, device) {
+        bail!(
+            "--clock {}: {mismatch}: use --clock {} (or --clock auto)",
+            clock.name(),
+            mismatch.wanted()
+        );
+    }
+    Ok(clock)
+}
+
 /// The learner with its retain file: loaded first, saved in the background while it runs
 /// and once more when the run ends (also on Ctrl-C / SIGTERM, which end the run normally).
 fn run_retained(
@@ -237,6 +271,12 @@ fn print_summary(r: &RunReport) {
         println!(
             "  failed connection attempts {} (last: {c})",
             r.connect_failures
+        );
+    }
+    if r.unconfirmed_steps > 0 || r.plant_clock_max_divergence_s > 0.0 {
+        println!(
+            "  steps not confirmed by the device {} (plant time counts only confirmed ones); device plant clock divergence max {:.3} s",
+            r.unconfirmed_steps, r.plant_clock_max_divergence_s
         );
     }
     if r.events_dropped > 0 {

@@ -193,6 +193,19 @@ impl Describer {
                     interlock.name()
                 ),
             ),
+            Event::PlantClockDiverged { fault, fatal } => {
+                if fatal {
+                    (Severity::Error, format!("{fault}: the run ends"))
+                } else {
+                    (
+                        Severity::Warning,
+                        format!(
+                            "the device's plant clock is {:+.3} s from the steps it confirmed at scan {} ({:.3} s confirmed)",
+                            fault.divergence_s, fault.scan, fault.confirmed_s
+                        ),
+                    )
+                }
+            }
             Event::SafeState { state, request } => {
                 if state.is_confirmed() {
                     (

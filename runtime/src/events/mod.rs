@@ -3,8 +3,8 @@
 //! The scan must not log, print or allocate, yet every change of state of a run should be
 //! told when it happens: the link lost (with the failed request and its cause), each
 //! connection attempt, the link restored, requests the device refuses, the device's
-//! watchdog tripped or cleared, the first trip of each interlock, the final safe-state
-//! write. So the scan's [`Monitor`] compares each scan with the one before and, on a change,
+//! watchdog tripped or cleared, the first trip of each interlock, the device's plant clock
+//! diverging from the steps it confirmed, the final safe-state write. So the scan's [`Monitor`] compares each scan with the one before and, on a change,
 //! pushes a small `Copy` [`Event`] into a bounded queue made up front ([`channel`]: a std
 //! `sync_channel`, whose buffer is allocated when it is created; [`EventSender::send`] is a
 //! `try_send` that never blocks and never allocates). When the queue is full the event is
@@ -29,7 +29,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError
 use std::time::Duration;
 
 use crate::control::InterlockId;
-use crate::scan::SafeState;
+use crate::scan::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportError};
 
 pub use describe::{Describer, Severity};
@@ -129,6 +129,15 @@ pub enum Event {
         plant_time_s: f64,
         /// The interlock.
         interlock: InterlockId,
+    },
+    /// In a run that steps the device, the device's plant clock diverged from the steps
+    /// it confirmed by more than one scan cycle ([`crate::scan::PlantClockCheck`]); `fatal`
+    /// when past the bound, which ends the run.
+    PlantClockDiverged {
+        /// The two clocks at the scan.
+        fault: PlantClockFault,
+        /// Past the bound: the run ends.
+        fatal: bool,
     },
     /// The safe state written when the loop ended.
     SafeState {

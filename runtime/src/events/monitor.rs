@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use crate::control::{InterlockId, InterlockTrips};
-use crate::scan::SafeState;
+use crate::scan::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportCounters};
 
 use super::{Event, EventSender, LinkState, LiveStatus, RequestFailure, Status};
@@ -173,5 +173,10 @@ impl Monitor {
     /// The safe state written at the end of the run.
     pub fn safe_state(&mut self, state: SafeState, request: Option<RequestFailure>) {
         self.sender.send(Event::SafeState { state, request });
+    }
+
+    /// Queue the device's plant clock diverging (`fatal`: past the bound).
+    pub fn plant_clock_diverged(&mut self, fault: PlantClockFault, fatal: bool) {
+        self.sender.send(Event::PlantClockDiverged { fault, fatal });
     }
 }

@@ -1,9 +1,10 @@
 //! What makes a run a failure, from its report: a run that never had a good scan, one in
 //! which a request failed on every scan, or one whose final safe state the device did not
-//! confirm has not done its job, whatever else it counted. `ecoscan run` exits non-zero with
+//! confirm, or one that ended because the device's plant clock diverged from the steps it
+//! confirmed, has not done its job, whatever else it counted. `ecoscan run` exits non-zero with
 //! these, each saying which. Nothing here panics.
 
-use crate::scan::{RunReport, SafeState};
+use crate::scan::{PlantClockFault, RunReport, SafeState};
 use crate::transport::{ConnectFailure, FailureCounts};
 
 /// Why a run failed.
@@ -27,6 +28,8 @@ pub enum RunProblem {
     },
     /// The device did not confirm the final safe state.
     SafeStateNotConfirmed(SafeState),
+    /// The device's plant clock diverged from the steps it confirmed past the bound.
+    PlantClockDiverged(PlantClockFault),
 }
 
 impl core::fmt::Display for RunProblem {
@@ -50,6 +53,7 @@ impl core::fmt::Display for RunProblem {
                 f,
                 "a request failed on every scan ({scans} of {scans}; failed requests: {failures})"
             ),
+            RunProblem::PlantClockDiverged(fault) => write!(f, "{fault}"),
             RunProblem::SafeStateNotConfirmed(state) => {
                 let why = match state {
                     SafeState::NotConfirmed(e) => e.to_string(),
@@ -80,6 +84,9 @@ impl RunReport {
                 scans: self.cycles,
                 failures: self.failures,
             });
+        }
+        if let Some(fault) = self.plant_clock_fault {
+            problems.push(RunProblem::PlantClockDiverged(fault));
         }
         if !self.safe_state.is_confirmed() {
             problems.push(RunProblem::SafeStateNotConfirmed(self.safe_state));

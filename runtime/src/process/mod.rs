@@ -89,6 +89,8 @@ process_image! {
         /// The device's heartbeat watchdog has tripped (its actuators are forced off).
         /// Unmapped: never tripped.
         watchdog_tripped: Bit, Optional else false;
+        /// The device's own plant clock (s), compared with the scan's confirmed plant time.
+        device_plant_time_s: Number = "plant_time", Reported;
     }
     groups {
         /// The device's energy (J) and volume (L) counters (raw, wrapping), as read in one

@@ -16,8 +16,14 @@
 //! - [`Clock::Virtual`]: as lockstep, but without sleeping (co-simulation as fast as the CPU
 //!   goes; no lateness is recorded).
 //!
-//! The control program's plant time is `cycle × plant_cycle_s`, where `cycle` counts scans
-//! (plus missed deadlines in realtime): deterministic, and independent of the wall clock.
+//! The control program's plant time is `steps × plant_cycle_s`: in realtime `steps` counts
+//! scans plus missed deadlines; in a clock that steps the device it counts only the scans
+//! whose step write the device confirmed (a refused step did not advance the plant; such
+//! scans are [`RunReport::unconfirmed_steps`]). Deterministic, and independent of the wall
+//! clock. The run's length (`duration_s`) counts scans, so a device that refuses steps
+//! cannot keep a run going. In a stepping run the device's `plant_time` register, when
+//! mapped, is compared with that plant time ([`clock`]); a divergence past its bound ends the
+//! run ([`RunReport::plant_clock_fault`]).
 //!
 //! Comm loss: a failed read marks the tags Stale, then CommLost (see [`crate::image`]), and
 //! the scan distrusts every input ([`crate::process::ProcessInputs::distrust`]); the interlocks then force
@@ -55,7 +61,12 @@ use crate::stats::CycleStats;
 use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
 use crate::transport::{Transport, TransportError};
 
+mod clock;
 mod report;
+pub use clock::{
+    ClockError, ClockMismatch, ClockVerdict, DeviceClock, PlantClockCheck, PlantClockFault,
+    STATUS_LOCKSTEP_BIT, check_clock, device_clock,
+};
 pub use report::{ExecUs, LatenessUs, RunReport, SafeState, SafeStateError};
 
 /// How scan time relates to plant time.
@@ -179,6 +190,7 @@ struct RunCounters {
     unwritten_scans: u64,
     good_scans: u64,
     failed_request_scans: u64,
+    unconfirmed_steps: u64,
     last_error: Option<TransportError>,
 }
 
@@ -199,6 +211,10 @@ pub struct Scanner<C> {
     monitor: Option<Monitor>,
     heartbeat: u16,
     cycle: u64,
+    /// Scans whose step write the device confirmed (stepping clocks).
+    confirmed_steps: u64,
+    plant_clock: PlantClockCheck,
+    plant_clock_fault: Option<PlantClockFault>,
     steps_per_scan: u16,
     config: ScanConfig,
 }
@@ -260,6 +276,9 @@ impl<C: Controller> Scanner<C> {
             monitor: None,
             heartbeat: 0,
             cycle: 0,
+            confirmed_steps: 0,
+            plant_clock: PlantClockCheck::new(config.plant_cycle_s),
+            plant_clock_fault: None,
             steps_per_scan,
             config,
         })
@@ -273,7 +292,7 @@ impl<C: Controller> Scanner<C> {
     /// heartbeat then stops and the device's watchdog acts; such scans are counted in
     /// [`RunReport::unwritten_scans`]. Binding the map rules this out.
     pub fn scan<T: Transport + ?Sized>(&mut self, transport: &mut T, woke_ns: u64) -> ScanOutcome {
-        let now_s = self.cycle as f64 * self.config.plant_cycle_s;
+        let now_s = self.plant_time_s();
         // The scan's first failed request, for the events.
         let mut failure: Option<RequestFailure> = None;
         // 2. (lockstep) advance the plant, then read the inputs.
@@ -281,12 +300,19 @@ impl<C: Controller> Scanner<C> {
             match step.set(&mut self.image, f64::from(self.steps_per_scan)) {
                 Ok(_) => {
                     self.counters.requests += 1;
-                    if let Err(e) = self.image.write_on_demand(transport, step.id(), woke_ns) {
-                        self.counters.last_error = Some(e);
-                        failure = failure.or(failed(Phase::Step, 0, Some(e)));
+                    match self.image.write_on_demand(transport, step.id(), woke_ns) {
+                        Ok(()) => self.confirmed_steps += 1,
+                        Err(e) => {
+                            self.counters.unconfirmed_steps += 1;
+                            self.counters.last_error = Some(e);
+                            failure = failure.or(failed(Phase::Step, 0, Some(e)));
+                        }
                     }
                 }
-                Err(_) => self.counters.unwritten_scans += 1,
+                Err(_) => {
+                    self.counters.unconfirmed_steps += 1;
+                    self.counters.unwritten_scans += 1;
+                }
             }
         }
         let read = self.image.read_inputs(transport, woke_ns);
@@ -305,6 +331,9 @@ impl<C: Controller> Scanner<C> {
             inputs.distrust();
         }
         let inputs_good = inputs.all_good();
+        if self.step.is_some() {
+            self.compare_plant_clock(inputs.device_plant_time_s);
+        }
         let commands = self.program.scan(now_s, &inputs);
         let episode = self.account.scan(
             now_s,
@@ -364,6 +393,39 @@ impl<C: Controller> Scanner<C> {
             comm_lost,
             inputs_good,
             episode,
+        }
+    }
+
+    /// The plant time of the next scan (s): confirmed steps in a clock that steps the
+    /// device, cycles otherwise.
+    fn plant_time_s(&self) -> f64 {
+        let steps = if self.step.is_some() {
+            self.confirmed_steps
+        } else {
+            self.cycle
+        };
+        steps as f64 * self.config.plant_cycle_s
+    }
+
+    /// Compare the device's plant clock, read after this scan's step, with the confirmed
+    /// steps; queue an event on a divergence and keep the fault that ends the run.
+    fn compare_plant_clock(&mut self, device: crate::process::Signal<f64>) {
+        let scan = self.counters.scans;
+        match self.plant_clock.observe(scan, self.plant_time_s(), device) {
+            ClockVerdict::Agrees | ClockVerdict::StillDiverged => {}
+            ClockVerdict::Diverged(fault) => {
+                if let Some(monitor) = &mut self.monitor {
+                    monitor.plant_clock_diverged(fault, false);
+                }
+            }
+            ClockVerdict::Fault(fault) => {
+                if self.plant_clock_fault.is_none() {
+                    self.plant_clock_fault = Some(fault);
+                    if let Some(monitor) = &mut self.monitor {
+                        monitor.plant_clock_diverged(fault, true);
+                    }
+                }
+            }
         }
     }
 
@@ -427,8 +489,9 @@ impl<C: Controller> Scanner<C> {
         self.monitor.take()
     }
 
-    /// The loop: scan on the configured clock until the duration has elapsed (plant time) or
-    /// `stop` is set; then write the safe state once and report (whether the device
+    /// The loop: scan on the configured clock until the duration has elapsed (in scans of
+    /// `plant_cycle_s`), `stop` is set or the device's plant clock diverged past its bound
+    /// ([`RunReport::plant_clock_fault`]); then write the safe state once and report (whether the device
     /// confirmed it is [`RunReport::safe_state`]).
     ///
     /// Applies the real-time settings to the calling thread first (reported in
@@ -455,7 +518,10 @@ impl<C: Controller> Scanner<C> {
         };
         let realtime = matches!(self.config.clock, Clock::Realtime { .. });
         loop {
-            if stop.load(Ordering::Relaxed) || total_cycles.is_some_and(|n| self.cycle >= n) {
+            if stop.load(Ordering::Relaxed)
+                || total_cycles.is_some_and(|n| self.cycle >= n)
+                || self.plant_clock_fault.is_some()
+            {
                 break;
             }
             let woke = match ticker.as_mut() {
@@ -488,7 +554,7 @@ impl<C: Controller> Scanner<C> {
             controller: self.program.controller().name(),
             clock: self.config.clock.name(),
             cycle_ms: self.config.plant_cycle_s * 1000.0,
-            plant_time_s: self.cycle as f64 * self.config.plant_cycle_s,
+            plant_time_s: self.plant_time_s(),
             cycles: self.counters.scans,
             overruns: self.stats.overruns,
             missed_cycles: self.stats.missed_cycles,
@@ -517,6 +583,9 @@ impl<C: Controller> Scanner<C> {
             failed_request_scans: self.counters.failed_request_scans,
             events_dropped: self.monitor.as_ref().map_or(0, Monitor::dropped),
             unwritten_scans: self.counters.unwritten_scans,
+            unconfirmed_steps: self.counters.unconfirmed_steps,
+            plant_clock_max_divergence_s: self.plant_clock.max_divergence_s(),
+            plant_clock_fault: self.plant_clock_fault,
             pump_cycles: *self.program.pump_cycle_totals(),
             interlock_trips: *self.program.trips(),
             interlock_trips_total: self.program.trips().total(),

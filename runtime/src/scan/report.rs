@@ -10,6 +10,8 @@ use crate::image::OutputError;
 use crate::process::CounterFault;
 use crate::stats::Percentiles;
 use crate::timing::RtReport;
+
+use super::PlantClockFault;
 use crate::transport::{ConnectFailure, FailureCounts, TransportError};
 
 /// Why the safe state was not confirmed.
@@ -133,6 +135,14 @@ pub struct RunReport {
     /// Scans that wrote nothing because an output could not be encoded (0 for a bound
     /// map; see [`Scanner::scan`](super::Scanner::scan)).
     pub unwritten_scans: u64,
+    /// Scans of a stepping clock whose step the device did not confirm (their plant time
+    /// was not advanced).
+    pub unconfirmed_steps: u64,
+    /// The largest divergence seen between the device's plant clock and the confirmed
+    /// steps (s; 0 when not compared: realtime, or no `plant_time` signal).
+    pub plant_clock_max_divergence_s: f64,
+    /// The divergence past its bound that ended the run, if one did.
+    pub plant_clock_fault: Option<PlantClockFault>,
     /// Vacuum pump 1's and 2's cycles as the control program measured them.
     pub pump_cycles: [PumpCycleTotals; 2],
     /// Trips per interlock.
