@@ -22,7 +22,7 @@ fn run(addr: &str, file: &Path, seconds: u32) -> Output {
             "--cycle-ms",
             "100",
             "--device-step-ms",
-            "100",
+            "10",
             "--speed",
             "1e6",
         ])
