@@ -26,7 +26,8 @@
 //!   refused requests, the device's watchdog, interlocks' first trips, the safe state) as
 //!   `Copy` events in a bounded queue to a thread outside the scan, and a live status.
 //! - [`scan`]: the scan loop and its clocks (realtime, lockstep, virtual), ending in the safe
-//!   state; [`scan::RunReport`].
+//!   state; [`scan::RunReport`]; which clock a device runs (read from its status word at
+//!   start) and the device's plant clock against the steps it confirmed.
 //! - [`timing`] (absolute deadlines, wake-up strategies, real-time settings), [`os`] (the
 //!   Linux calls behind them, the crate's only `unsafe`), [`stats`] (allocation-free
 //!   histograms of the scan's phases).
@@ -45,7 +46,8 @@
 //! ```
 //!
 //! Guarantees: a scan allocates nothing, logs nothing and never panics on outside input;
-//! logic never reads the wall clock (plant time is the scan count times the plant cycle).
+//! logic never reads the wall clock (plant time is the scan count, or in a run that steps the
+//! device the count of steps it confirmed, times the plant cycle).
 //! Everything a run needs is allocated when its [`scan::Scanner`] is built.
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
