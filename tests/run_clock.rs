@@ -40,40 +40,31 @@ fn report_json(report: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&text).expect("JSON")
 }
 
-#[test]
-fn lockstep_against_a_realtime_device_is_refused_naming_realtime() {
-    let dir = temp_dir("clock-lockstep-rt");
+/// `run --clock <clock>` against `sim` is refused at start, saying `reason` and naming
+/// `--clock <wanted>`.
+fn assert_refused(sim: &SimProcess, clock: &str, reason: &str, wanted: &str) {
+    let dir = temp_dir(&format!("clock-{clock}"));
     let report = dir.join("report.json");
-    let sim = realtime_sim();
-    let out = run(&sim, Some("lockstep"), &report);
+    let out = run(sim, Some(clock), &report);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
-    assert!(
-        err.contains("--clock lockstep: the device runs its own clock"),
-        "{err}"
-    );
-    assert!(err.contains("use --clock realtime"), "{err}");
+    assert!(err.contains(&format!("--clock {clock}: {reason}")), "{err}");
+    assert!(err.contains(&format!("use --clock {wanted}")), "{err}");
     assert!(!err.contains("link up"), "refused before the run: {err}");
     assert!(!report.exists(), "no run, no report");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
+fn lockstep_against_a_realtime_device_is_refused_naming_realtime() {
+    let reason = "the device runs its own clock";
+    assert_refused(&realtime_sim(), "lockstep", reason, "realtime");
+}
+
+#[test]
 fn realtime_against_a_lockstep_device_is_refused_naming_lockstep() {
-    let dir = temp_dir("clock-rt-lockstep");
-    let report = dir.join("report.json");
-    let sim = SimProcess::lockstep(&[]);
-    let out = run(&sim, Some("realtime"), &report);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{err}");
-    assert!(
-        err.contains("--clock realtime: the device waits for steps"),
-        "{err}"
-    );
-    assert!(err.contains("use --clock lockstep"), "{err}");
-    assert!(!err.contains("link up"), "refused before the run: {err}");
-    assert!(!report.exists(), "no run, no report");
-    let _ = std::fs::remove_dir_all(&dir);
+    let reason = "the device waits for steps";
+    assert_refused(&SimProcess::lockstep(&[]), "realtime", reason, "lockstep");
 }
 
 #[test]
