@@ -211,6 +211,33 @@ fn a_device_clock_that_runs_slow_is_an_event_then_ends_the_run() {
 }
 
 #[test]
+fn a_restarted_device_clock_is_a_new_origin_not_a_divergence() {
+    let map = map();
+    let mut device = SteppingDevice::new(&map, 10, |_| false);
+    device.plant_time_ms = 500_000;
+    let mut s = Scanner::new(&map, Rule::new(RuleConfig::default()), config(1.0))
+        .unwrap_or_else(|e| panic!("{e}"));
+    for _ in 0..50 {
+        s.scan(&mut device, 0);
+    }
+    // The device restarts with its clock at 0 (once without, once with a lost link).
+    device.plant_time_ms = 0;
+    for _ in 0..50 {
+        s.scan(&mut device, 0);
+    }
+    device.plant_time_ms = 0;
+    device.bank.set_connected(false);
+    s.scan(&mut device, 0);
+    device.bank.set_connected(true);
+    for _ in 0..100 {
+        s.scan(&mut device, 0);
+    }
+    let r = s.report(&device, Default::default());
+    assert_eq!(r.plant_clock_fault, None, "{r:?}");
+    assert!(r.plant_clock_max_divergence_s < 1e-6, "{r:?}");
+}
+
+#[test]
 fn the_status_word_says_which_clock_the_device_runs() {
     let map = map();
     let status = usize::from(address(&map, "status"));

@@ -175,11 +175,16 @@ pub enum ClockVerdict {
 /// Compares the device's plant clock with the confirmed plant time, scan by scan, from the
 /// first good reading on (the device's clock need not start at 0). A clock that has never
 /// moved since that reading is not compared: it is a register with no plant behind it
-/// (e.g. an in-memory bank), not a clock; once it has moved, every scan is.
+/// (e.g. an in-memory bank), not a clock; once it has moved, every scan is. After a comm
+/// loss ([`PlantClockCheck::restart`]) or a reading that goes back (a restarted device, or
+/// its 32-bit millisecond register wrapping after 49.7 days) the next good reading is a
+/// new origin.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantClockCheck {
     /// (device, confirmed) at the first good reading.
     origin: Option<(f64, f64)>,
+    /// The last good reading.
+    last_s: f64,
     moved: bool,
     tolerance_s: f64,
     diverged: bool,
@@ -191,6 +196,7 @@ impl PlantClockCheck {
     pub fn new(plant_cycle_s: f64) -> Self {
         PlantClockCheck {
             origin: None,
+            last_s: 0.0,
             moved: false,
             tolerance_s: plant_cycle_s + 0.001,
             diverged: false,
@@ -204,6 +210,13 @@ impl PlantClockCheck {
         (0.01 * confirmed_s.abs()).max(1.0)
     }
 
+    /// Start afresh at the next good reading (the device may have restarted).
+    pub fn restart(&mut self) {
+        self.origin = None;
+        self.moved = false;
+        self.diverged = false;
+    }
+
     /// The largest divergence seen (s).
     pub fn max_divergence_s(&self) -> f64 {
         self.max_abs_s
@@ -214,6 +227,10 @@ impl PlantClockCheck {
         if !device.good {
             return ClockVerdict::Agrees;
         }
+        if self.origin.is_some() && device.value < self.last_s {
+            self.restart();
+        }
+        self.last_s = device.value;
         let (device0, confirmed0) = *self.origin.get_or_insert((device.value, confirmed_s));
         self.moved |= device.value != device0;
         if !self.moved {

@@ -331,7 +331,9 @@ impl<C: Controller> Scanner<C> {
             inputs.distrust();
         }
         let inputs_good = inputs.all_good();
-        if self.step.is_some() {
+        if comm_lost {
+            self.plant_clock.restart();
+        } else if self.step.is_some() {
             self.compare_plant_clock(inputs.device_plant_time_s);
         }
         let commands = self.program.scan(now_s, &inputs);
