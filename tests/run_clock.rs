@@ -1,7 +1,8 @@
 //! `ecoscan run` matches its clock to the device's: a lockstep run against a realtime
 //! simulator and a realtime run against a lockstep one are refused at start, naming the
 //! `--clock` to use; the default (`auto`) runs against either, in the clock the device's
-//! status word names. Real processes: `ecoscan sim` as a child on a kernel-chosen port,
+//! status word names; a lockstep run whose confirmed steps the device's own clock does not
+//! follow (a wrong `--device-step-ms`) ends early with exit 1 saying why. Real processes: `ecoscan sim` as a child on a kernel-chosen port,
 //! `ecoscan run` as another.
 
 mod common;
@@ -99,5 +100,40 @@ fn the_default_clock_is_the_devices_own() {
             );
         }
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_device_clock_that_diverges_from_the_confirmed_steps_ends_the_run_with_exit_1() {
+    // The simulator steps 10 ms per step; told 100 ms, the scan would count ten times the
+    // plant time the device advanced.
+    let dir = temp_dir("clock-diverged");
+    let report = dir.join("report.json");
+    let sim = SimProcess::lockstep(&[]);
+    let out = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
+        .args(["run", "--quiet", "--map"])
+        .arg(io_map_path())
+        .args(["--device", &sim.addr.to_string(), "--controller", "rule"])
+        .args(["--cycle-ms", "100", "--device-step-ms", "100"])
+        .args(["--duration", "60", "--speed", "1000", "--report"])
+        .arg(&report)
+        .output()
+        .expect("ecoscan run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "the run failed: the device's plant clock diverged from the steps it confirmed"
+        ),
+        "{err}"
+    );
+    assert!(err.contains("WARN the device's plant clock is"), "{err}");
+    let json = report_json(&report);
+    assert!(json["cycles"].as_u64() < Some(600), "ended early: {json}");
+    assert!(
+        json["plant_clock_fault"]["divergence_s"].as_f64() < Some(-1.0),
+        "{json}"
+    );
+    assert_eq!(json["safe_state"], "confirmed", "{json}");
     let _ = std::fs::remove_dir_all(&dir);
 }
