@@ -239,6 +239,17 @@ fn print_summary(r: &RunReport) {
             r.connect_failures
         );
     }
+    if r.discrepancy_alarms.total() > 0 {
+        let alarms: Vec<String> = runtime::control::Actuator::ALL
+            .into_iter()
+            .filter(|&a| r.discrepancy_alarms.get(a) > 0)
+            .map(|a| format!("{} {}", a.name(), r.discrepancy_alarms.get(a)))
+            .collect();
+        println!(
+            "  discrepancy alarms (feedback disagreed with the command): {}",
+            alarms.join(", ")
+        );
+    }
     if r.events_dropped > 0 {
         println!("  events dropped (queue full): {}", r.events_dropped);
     }

@@ -13,6 +13,8 @@
 //! | `vacuum_pump_1_discharge_would_not_fit` | vacuum pump 1 | the container's content bound one scan ahead exceeds buffer 2's room |
 //! | `vacuum_pump_2_discharge_would_not_fit` | vacuum pump 2 | the same against dosing buffer 3's room |
 //! | `*_input_not_good` | that actuator | any input the actuator's interlocks depend on is not Good |
+//! | `*_discrepancy` | that actuator, for the rest of the run | its discrepancy alarm was raised ([`super::discrepancy`]): its running feedback disagreed with its command for the discrepancy time |
+//! | `downstream_actuator_runs_uncommanded` | every actuator upstream of one that runs although commanded off | while that alarm is raised |
 //! | `device_watchdog_tripped` | all | the device reports its heartbeat watchdog tripped: it holds every actuator off, and the control program mirrors that so its pump sequences and the applied action stay true |
 //!
 //! Why a pump is stopped before its destination is full: a vacuum pump discharges its whole
@@ -26,6 +28,26 @@
 //!   above the full switch, so the room is computed from the weight: 17.42 L − weight / bulk
 //!   density, less a margin. The weight is therefore one of pump 2's dependencies.
 //!
+//! What a drive that does not obey means (feedback monitoring, as a PLC's drive blocks do it):
+//! its interlocks can no longer be enforced, so the stage is unsafe.
+//! - An actuator whose alarm was raised is locked out: commanded off from then on, whatever
+//!   the controller asks and even when its feedback agrees again — a drive that failed to
+//!   start is not restarted by the next command, one that could not be stopped is not set
+//!   going again. Only a new run (the operator's reset) releases it.
+//! - An actuator that runs although commanded off keeps drawing from its source and filling
+//!   its destination, and nothing here can stop it. What can be done is to stop feeding it:
+//!   every actuator upstream of it (in the flow order belt conveyor → vacuum pump 1 →
+//!   vibration conveyor → vacuum pump 2) is forced off while the alarm lasts, so what the
+//!   runaway can still move is bounded by what its source holds now. The actuators
+//!   downstream keep running under their own interlocks, which take its material away as
+//!   far as their destinations have room (e.g. a belt that cannot be stopped: nothing
+//!   upstream to stop, vacuum pump 1 keeps emptying mini hopper 1 into buffer 2 until buffer
+//!   2's switch stops it).
+//! - An actuator that does not run although commanded on moves nothing; the level
+//!   interlocks of the stages upstream act as its source fills, as they do for any stop.
+//!
+//! An actuator whose feedback is not mapped is not monitored; then nothing of this applies.
+//!
 //! Trips are counted per interlock as events: a trip is a scan where the interlock overrides
 //! a command that it did not override the scan before.
 //!
@@ -33,6 +55,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::discrepancy::{Actuator, Discrepancies};
 use super::{Commands, PlantConstants, ProcessInputs, PumpConstants};
 
 /// Settings of the interlocks.
@@ -117,6 +140,17 @@ interlocks! {
     VacuumPump1InputNotGood = "vacuum_pump_1_input_not_good",
     /// An input of vacuum pump 2's interlocks is not good: pump 2 off.
     VacuumPump2InputNotGood = "vacuum_pump_2_input_not_good",
+    /// The belt conveyor's discrepancy alarm was raised: locked out.
+    BeltConveyorDiscrepancy = "belt_conveyor_discrepancy",
+    /// Vacuum pump 1's discrepancy alarm was raised: locked out.
+    VacuumPump1Discrepancy = "vacuum_pump_1_discrepancy",
+    /// The vibration conveyor's discrepancy alarm was raised: locked out.
+    VibrationConveyorDiscrepancy = "vibration_conveyor_discrepancy",
+    /// Vacuum pump 2's discrepancy alarm was raised: locked out.
+    VacuumPump2Discrepancy = "vacuum_pump_2_discrepancy",
+    /// An actuator downstream runs although commanded off: this one is stopped so as not
+    /// to feed it.
+    DownstreamActuatorRunsUncommanded = "downstream_actuator_runs_uncommanded",
     /// The device's heartbeat watchdog has tripped: everything off.
     DeviceWatchdogTripped = "device_watchdog_tripped",
 }
@@ -180,6 +214,8 @@ pub struct Interlocks {
     mini_hopper_2_latched: bool,
     active: [bool; InterlockId::COUNT],
     trips: InterlockTrips,
+    discrepancies: Discrepancies,
+    locked_out: [bool; Actuator::COUNT],
 }
 
 /// Result of checking one actuator: the interlock that forces it off, if any.
@@ -189,6 +225,8 @@ impl Interlocks {
     /// Interlocks for a scan of `cycle_s` plant seconds (the pump look-ahead).
     pub fn new(config: InterlockConfig, plant: PlantConstants, cycle_s: f64) -> Self {
         Interlocks {
+            discrepancies: Discrepancies::new(plant.discrepancy_s, cycle_s),
+            locked_out: [false; Actuator::COUNT],
             config,
             plant,
             cycle_s: if cycle_s.is_finite() {
@@ -207,6 +245,11 @@ impl Interlocks {
     /// Trip counters so far.
     pub fn trips(&self) -> &InterlockTrips {
         &self.trips
+    }
+
+    /// The feedback monitor: alarms now and raised so far.
+    pub fn discrepancies(&self) -> &Discrepancies {
+        &self.discrepancies
     }
 
     /// Interlocks that forced an actuator off in the last [`Interlocks::apply`].
@@ -307,11 +350,45 @@ impl Interlocks {
         // The device holds everything off while its watchdog is tripped.
         let watchdog = (inputs.watchdog_tripped.get() == Some(true))
             .then_some(InterlockId::DeviceWatchdogTripped);
+        // Actuators that do not obey (see the module header).
+        self.discrepancies.observe(inputs);
+        let discrepancies = &self.discrepancies;
+        let locked_out = &mut self.locked_out;
+        let mut disobeys = |a: Actuator, id: InterlockId| -> Verdict {
+            locked_out[a.index()] |= discrepancies.alarm(a).is_some();
+            if locked_out[a.index()] {
+                Some(id)
+            } else {
+                discrepancies
+                    .runaway_downstream_of(a)
+                    .then_some(InterlockId::DownstreamActuatorRunsUncommanded)
+            }
+        };
         let (belt, vibration, pump_1, pump_2) = (
-            watchdog.or(belt),
-            watchdog.or(vibration),
-            watchdog.or(pump_1),
-            watchdog.or(pump_2),
+            watchdog
+                .or(disobeys(
+                    Actuator::BeltConveyor,
+                    InterlockId::BeltConveyorDiscrepancy,
+                ))
+                .or(belt),
+            watchdog
+                .or(disobeys(
+                    Actuator::VibrationConveyor,
+                    InterlockId::VibrationConveyorDiscrepancy,
+                ))
+                .or(vibration),
+            watchdog
+                .or(disobeys(
+                    Actuator::VacuumPump1,
+                    InterlockId::VacuumPump1Discrepancy,
+                ))
+                .or(pump_1),
+            watchdog
+                .or(disobeys(
+                    Actuator::VacuumPump2,
+                    InterlockId::VacuumPump2Discrepancy,
+                ))
+                .or(pump_2),
         );
         let mut applied = *wanted;
         let mut now_active = [false; InterlockId::COUNT];
@@ -335,6 +412,7 @@ impl Interlocks {
             *trips += u64::from(now && !before);
         }
         self.active = now_active;
+        self.discrepancies.written(&applied);
         applied
     }
 }

@@ -19,7 +19,8 @@
 //! 4. every scan each pump's cycle is measured ([`PumpCycle`]: on-time, energy, litres).
 //!
 //! Modules: the controllers [`paper_baseline`], [`rule`] and [`learned`] (with [`retained`],
-//! its weights kept on disk); [`sequence`]; [`interlock`]; the plant's constants
+//! its weights kept on disk); [`sequence`]; [`interlock`], with [`discrepancy`] (actuators
+//! whose running feedback disagrees with their command); the plant's constants
 //! ([`PlantConstants`]) and the pump-cycle measurement ([`PumpCycle`]) in private modules
 //! re-exported here.
 //!
@@ -32,6 +33,7 @@
 //! Controllers are named by [`ControllerKind`] (`paper-baseline`, `rule`, `learner`), parsed
 //! once where a name comes in and built with [`ControllerKind::build`].
 
+pub mod discrepancy;
 pub mod interlock;
 pub mod learned;
 pub mod paper_baseline;
@@ -45,6 +47,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::episode::RewardWeights;
 pub use crate::process::{ProcessInputs, Signal};
+pub use discrepancy::{Actuator, Disagreement, Discrepancies, DiscrepancyAlarms};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
 pub use paper_baseline::{PaperBaseline, PaperBaselineConfig};
 pub use plant::{BeltConstants, PlantConstants, PumpConstants};
@@ -523,6 +526,11 @@ impl<C: Controller> ControlProgram<C> {
     /// Interlock trip counters.
     pub fn trips(&self) -> &InterlockTrips {
         self.interlocks.trips()
+    }
+
+    /// The feedback monitor: discrepancy alarms now and raised so far.
+    pub fn discrepancies(&self) -> &Discrepancies {
+        self.interlocks.discrepancies()
     }
 
     /// Interlocks that forced an actuator off in the last scan.

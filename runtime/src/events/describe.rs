@@ -193,6 +193,19 @@ impl Describer {
                     interlock.name()
                 ),
             ),
+            Event::DiscrepancyAlarm {
+                scan,
+                plant_time_s,
+                actuator,
+                disagreement,
+            } => (
+                Severity::Error,
+                format!(
+                    "discrepancy alarm at scan {scan} ({plant_time_s:.2} s plant time): {} {} (its running feedback disagreed for the discrepancy time); locked out for the rest of the run",
+                    actuator.name(),
+                    disagreement.describe()
+                ),
+            ),
             Event::SafeState { state, request } => {
                 if state.is_confirmed() {
                     (

@@ -3,7 +3,8 @@
 //! The scan must not log, print or allocate, yet every change of state of a run should be
 //! told when it happens: the link lost (with the failed request and its cause), each
 //! connection attempt, the link restored, requests the device refuses, the device's
-//! watchdog tripped or cleared, the first trip of each interlock, the final safe-state
+//! watchdog tripped or cleared, the first trip of each interlock, each discrepancy alarm
+//! (an actuator whose feedback disagrees with its command), the final safe-state
 //! write. So the scan's [`Monitor`] compares each scan with the one before and, on a change,
 //! pushes a small `Copy` [`Event`] into a bounded queue made up front ([`channel`]: a std
 //! `sync_channel`, whose buffer is allocated when it is created; [`EventSender::send`] is a
@@ -28,7 +29,7 @@ use core::sync::atomic::{AtomicU8, AtomicU32, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::time::Duration;
 
-use crate::control::InterlockId;
+use crate::control::{Actuator, Disagreement, InterlockId};
 use crate::scan::SafeState;
 use crate::transport::{ConnectFailure, TransportError};
 
@@ -129,6 +130,18 @@ pub enum Event {
         plant_time_s: f64,
         /// The interlock.
         interlock: InterlockId,
+    },
+    /// An actuator's discrepancy alarm was raised: its running feedback disagreed with its
+    /// command for the discrepancy time (it is locked out, see [`crate::control::interlock`]).
+    DiscrepancyAlarm {
+        /// Scan index.
+        scan: u64,
+        /// Plant time (s).
+        plant_time_s: f64,
+        /// The actuator.
+        actuator: Actuator,
+        /// How it disagrees.
+        disagreement: Disagreement,
     },
     /// The safe state written when the loop ended.
     SafeState {

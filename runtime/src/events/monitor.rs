@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use crate::control::{InterlockId, InterlockTrips};
+use crate::control::{Actuator, Discrepancies, DiscrepancyAlarms, InterlockId, InterlockTrips};
 use crate::scan::SafeState;
 use crate::transport::{ConnectFailure, TransportCounters};
 
@@ -31,6 +31,8 @@ pub struct Observation<'a> {
     pub trips: &'a InterlockTrips,
     /// Interlocks forcing an actuator off in this scan.
     pub interlocks_active: u32,
+    /// The feedback monitor (discrepancy alarms).
+    pub discrepancies: &'a Discrepancies,
     /// Supply-station energy so far (kJ).
     pub energy_kj: f64,
 }
@@ -49,6 +51,7 @@ pub struct Monitor {
     connect_attempts: u64,
     connect_failures: u64,
     tripped: [bool; InterlockId::COUNT],
+    discrepancy_alarms: DiscrepancyAlarms,
 }
 
 impl Monitor {
@@ -66,6 +69,7 @@ impl Monitor {
             connect_attempts: 0,
             connect_failures: 0,
             tripped: [false; InterlockId::COUNT],
+            discrepancy_alarms: DiscrepancyAlarms::default(),
         }
     }
 
@@ -159,6 +163,22 @@ impl Monitor {
                 });
             }
         }
+        // Every discrepancy alarm raised.
+        let alarms = *o.discrepancies.counts();
+        for a in Actuator::ALL {
+            if let (true, Some(disagreement)) = (
+                alarms.get(a) > self.discrepancy_alarms.get(a),
+                o.discrepancies.alarm(a),
+            ) {
+                self.sender.send(Event::DiscrepancyAlarm {
+                    scan,
+                    plant_time_s: o.plant_time_s,
+                    actuator: a,
+                    disagreement,
+                });
+            }
+        }
+        self.discrepancy_alarms = alarms;
         self.live.store(&Status {
             scans: scan + 1,
             plant_time_s: o.plant_time_s,

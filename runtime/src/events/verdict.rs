@@ -1,8 +1,10 @@
 //! What makes a run a failure, from its report: a run that never had a good scan, one in
-//! which a request failed on every scan, or one whose final safe state the device did not
-//! confirm has not done its job, whatever else it counted. `ecoscan run` exits non-zero with
+//! which a request failed on every scan, one in which an actuator did not obey its command
+//! (a discrepancy alarm: the plant was not under control), or one whose final safe state the
+//! device did not confirm has not done its job, whatever else it counted. `ecoscan run` exits non-zero with
 //! these, each saying which. Nothing here panics.
 
+use crate::control::{Actuator, DiscrepancyAlarms};
 use crate::scan::{RunReport, SafeState};
 use crate::transport::{ConnectFailure, FailureCounts};
 
@@ -25,6 +27,8 @@ pub enum RunProblem {
         /// The failed requests by kind.
         failures: FailureCounts,
     },
+    /// An actuator's running feedback disagreed with its command for the discrepancy time.
+    ActuatorsDidNotObey(DiscrepancyAlarms),
     /// The device did not confirm the final safe state.
     SafeStateNotConfirmed(SafeState),
 }
@@ -50,6 +54,13 @@ impl core::fmt::Display for RunProblem {
                 f,
                 "a request failed on every scan ({scans} of {scans}; failed requests: {failures})"
             ),
+            RunProblem::ActuatorsDidNotObey(alarms) => {
+                f.write_str("an actuator did not obey its command (discrepancy alarms:")?;
+                for a in Actuator::ALL.into_iter().filter(|&a| alarms.get(a) > 0) {
+                    write!(f, " {} {}", a.name(), alarms.get(a))?;
+                }
+                f.write_str(")")
+            }
             RunProblem::SafeStateNotConfirmed(state) => {
                 let why = match state {
                     SafeState::NotConfirmed(e) => e.to_string(),
@@ -80,6 +91,9 @@ impl RunReport {
                 scans: self.cycles,
                 failures: self.failures,
             });
+        }
+        if self.discrepancy_alarms.total() > 0 {
+            problems.push(RunProblem::ActuatorsDidNotObey(self.discrepancy_alarms));
         }
         if !self.safe_state.is_confirmed() {
             problems.push(RunProblem::SafeStateNotConfirmed(self.safe_state));

@@ -28,7 +28,7 @@
 //! (paper section 5, Table 1). Every key is a number whose name ends in its unit:
 //! `buffer_volume_l`, `buffer_empty_switch_pct` and `buffer_full_switch_pct` (of the buffer
 //! volume, in (0, 100), full above empty), `mini_hopper_volume_l`, `bulk_density_kg_per_l`,
-//! `vibration_conveyor_l_per_s`, `discharge_s` (at least 0). `[plant.belt_conveyor]`:
+//! `vibration_conveyor_l_per_s`, `discharge_s` (at least 0), `discrepancy_s`. `[plant.belt_conveyor]`:
 //! `min_rpm`, `max_rpm` (above `min_rpm`), `l_per_min_per_rpm`, `min_power_w`,
 //! `max_power_w`. `[plant.vacuum_pump_1]` and `[plant.vacuum_pump_2]`: `evacuation_s`,
 //! `average_flow_l_per_s`, `full_after_s` (above `evacuation_s`), `capacity_l`,

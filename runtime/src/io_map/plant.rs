@@ -80,6 +80,9 @@ pub struct PlantConstants {
     pub vacuum_pump_2: PumpConstants,
     /// Off time after a pump cycle for its flap to discharge before the next start (s).
     pub discharge_s: f64,
+    /// Discrepancy time (s): how long an actuator's running feedback may disagree with its
+    /// command before the discrepancy alarm ([`crate::control::discrepancy`]).
+    pub discrepancy_s: f64,
 }
 
 impl Default for PlantConstants {
@@ -123,6 +126,10 @@ impl Default for PlantConstants {
             },
             // Assumed flap time; the simulator discharges at switch-off.
             discharge_s: 0.5,
+            // Assumed: well above the start-up and run-down of the lab's drives and pumps
+            // (they follow their command within a scan in the simulator), short enough that
+            // a belt that cannot be stopped is caught before mini hopper 1 overflows.
+            discrepancy_s: 2.0,
         }
     }
 }
@@ -194,7 +201,7 @@ macro_rules! key {
 }
 
 /// The keys of `[plant]` itself.
-pub(super) const PLANT_KEYS: [PlantKey<RawPlant, PlantConstants>; 7] = [
+pub(super) const PLANT_KEYS: [PlantKey<RawPlant, PlantConstants>; 8] = [
     key!(buffer_volume_l, "L", Positive),
     key!(buffer_empty_switch_pct, "% of the volume", Percent),
     key!(
@@ -207,6 +214,7 @@ pub(super) const PLANT_KEYS: [PlantKey<RawPlant, PlantConstants>; 7] = [
     key!(bulk_density_kg_per_l, "kg/L", Positive),
     key!(vibration_conveyor_l_per_s, "L/s", Positive),
     key!(discharge_s, "s", NonNegative),
+    key!(discrepancy_s, "s", Positive),
 ];
 
 /// The keys of `[plant.belt_conveyor]`.

@@ -60,6 +60,7 @@ pub(super) struct RawPlant {
     pub(super) bulk_density_kg_per_l: Option<Spanned<f64>>,
     pub(super) vibration_conveyor_l_per_s: Option<Spanned<f64>>,
     pub(super) discharge_s: Option<Spanned<f64>>,
+    pub(super) discrepancy_s: Option<Spanned<f64>>,
     pub(super) belt_conveyor: Option<Spanned<RawBelt>>,
     pub(super) vacuum_pump_1: Option<Spanned<RawPump>>,
     pub(super) vacuum_pump_2: Option<Spanned<RawPump>>,

@@ -30,6 +30,10 @@ pub struct Counter;
 /// Bit `N` of a status word (read as a number).
 #[derive(Debug)]
 pub struct StatusBit<const N: u32>;
+/// An actuator's running feedback: a bit in the map, decoded as `Some(running)`; an
+/// unmapped one reads `None`, "no feedback" (the actuator is then not monitored).
+#[derive(Debug)]
+pub struct Feedback;
 
 impl Kind for Bit {
     const KIND: SignalKind = SignalKind::Bit;
@@ -39,6 +43,9 @@ impl Kind for Number {
 }
 impl Kind for Counter {
     const KIND: SignalKind = SignalKind::Counter;
+}
+impl Kind for Feedback {
+    const KIND: SignalKind = SignalKind::Bit;
 }
 impl<const N: u32> Kind for StatusBit<N> {
     const KIND: SignalKind = SignalKind::StatusBit(N);
@@ -84,6 +91,16 @@ impl<const N: u32> Decode for StatusBit<N> {
         let mask = 1u32.checked_shl(N).unwrap_or(0);
         Signal {
             value: tag.raw & mask != 0,
+            good: tag.quality.is_good(),
+        }
+    }
+}
+
+impl Decode for Feedback {
+    type Value = Option<bool>;
+    fn decode(tag: &Tag, _scale: f64) -> Signal<Option<bool>> {
+        Signal {
+            value: Some(tag.raw != 0),
             good: tag.quality.is_good(),
         }
     }

@@ -89,6 +89,14 @@ process_image! {
         /// The device's heartbeat watchdog has tripped (its actuators are forced off).
         /// Unmapped: never tripped.
         watchdog_tripped: Bit, Optional else false;
+        /// Belt conveyor running (feedback). Unmapped: no feedback, not monitored.
+        belt_conveyor_running: Feedback, Optional else None;
+        /// Vacuum pump 1 running (feedback). Unmapped: no feedback, not monitored.
+        vacuum_pump_1_running: Feedback, Optional else None;
+        /// Vibration conveyor running (feedback). Unmapped: no feedback, not monitored.
+        vibration_conveyor_running: Feedback, Optional else None;
+        /// Vacuum pump 2 running (feedback). Unmapped: no feedback, not monitored.
+        vacuum_pump_2_running: Feedback, Optional else None;
     }
     groups {
         /// The device's energy (J) and volume (L) counters (raw, wrapping), as read in one

@@ -354,6 +354,7 @@ impl<C: Controller> Scanner<C> {
                 watchdog_tripped: inputs.watchdog_tripped.get(),
                 trips: self.program.trips(),
                 interlocks_active: self.program.interlocks_active(),
+                discrepancies: self.program.discrepancies(),
                 energy_kj: self.account.run().energy_kj.supply_kj(),
             });
         }
@@ -520,6 +521,7 @@ impl<C: Controller> Scanner<C> {
             pump_cycles: *self.program.pump_cycle_totals(),
             interlock_trips: *self.program.trips(),
             interlock_trips_total: self.program.trips().total(),
+            discrepancy_alarms: *self.program.discrepancies().counts(),
             energy_kj: run.energy_kj.supply_kj(),
             energy_by_actuator_kj: run.energy_kj,
             energy_total_kj: run.energy_total_kj,

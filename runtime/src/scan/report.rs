@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use crate::control::{InterlockTrips, PumpCycleTotals};
+use crate::control::{DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
 use crate::episode::{ActuatorEnergy, EpisodeRecord};
 use crate::image::OutputError;
 use crate::process::CounterFault;
@@ -139,6 +139,9 @@ pub struct RunReport {
     pub interlock_trips: InterlockTrips,
     /// Sum of all trips.
     pub interlock_trips_total: u64,
+    /// Discrepancy alarms per actuator: its running feedback disagreed with its command for
+    /// the discrepancy time (0 for an actuator whose feedback is not mapped).
+    pub discrepancy_alarms: DiscrepancyAlarms,
     /// Supply-station energy over the run (kJ): belt, vibration conveyor, vacuum pumps.
     pub energy_kj: f64,
     /// Energy per actuator over the run (kJ).
