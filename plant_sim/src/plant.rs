@@ -266,6 +266,7 @@ pub struct Plant {
     initial_l: f64,
     meters: Meters,
     count_air: bool,
+    belt_cannot_stop: bool,
 }
 
 /// Add `amount` to `content` with capacity `cap`; the excess goes to `spilled`.
@@ -332,6 +333,7 @@ impl Plant {
             initial_l: 0.0,
             meters: Meters::default(),
             count_air: scenario.count_air,
+            belt_cannot_stop: scenario.faults.belt_conveyor_cannot_stop,
         };
         plant.initial_l = plant.inventory().stored_l;
         plant.draw_noise();
@@ -339,7 +341,11 @@ impl Plant {
     }
 
     /// Set the commands; they hold from the next step on.
-    pub fn set_commands(&mut self, c: Commands) {
+    pub fn set_commands(&mut self, mut c: Commands) {
+        // A belt that cannot be stopped ([`crate::scenario::Faults`]) keeps its last speed.
+        if self.belt_cannot_stop && (c.belt_conveyor_rpm.is_nan() || c.belt_conveyor_rpm <= 0.0) {
+            c.belt_conveyor_rpm = self.commands.belt_conveyor_rpm;
+        }
         self.commands = c;
     }
 

@@ -15,6 +15,8 @@
 //! l_per_s = 0.1               # or: schedule = [{ from_s = 0.0, l_per_s = 0.1 }, ...]
 //! [noise]
 //! level_pct_sd = 0.5          # Gaussian, readings only
+//! [faults]                   # for tests of a controller's feedback monitoring
+//! belt_conveyor_cannot_stop = false
 //! [[change]]
 //! at_s = 6750.0
 //! [change.params]
@@ -112,6 +114,15 @@ pub struct Noise {
     pub weight_kg_sd: f64,
 }
 
+/// Actuator faults, off by default: what a test of a controller's feedback monitoring needs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Faults {
+    /// Once the belt conveyor has run it cannot be stopped (a welded contactor): a setpoint
+    /// of 0, the watchdog's too, keeps it at its last running speed; other setpoints apply.
+    pub belt_conveyor_cannot_stop: bool,
+}
+
 /// A change of parameters at a plant time (drift, wear, a new product).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -142,6 +153,8 @@ pub struct Scenario {
     /// Count instrument air (eq. 31–33 E_p terms) in [`crate::plant::Meters::total_j`]'s
     /// default use; `false` mirrors the lab's electrical-only model.
     pub count_air: bool,
+    /// Actuator faults (none by default).
+    pub faults: Faults,
 }
 
 /// A scenario that could not be read.
@@ -185,6 +198,8 @@ struct ScenarioFile {
     #[serde(default)]
     noise: Noise,
     count_air: Option<bool>,
+    #[serde(default)]
+    faults: Faults,
 }
 
 #[derive(Deserialize)]
@@ -216,6 +231,7 @@ impl Scenario {
             changes: Vec::new(),
             noise: Noise::default(),
             count_air: true,
+            faults: Faults::default(),
         }
     }
 
@@ -317,6 +333,7 @@ impl Scenario {
             changes: parsed.change,
             noise: parsed.noise,
             count_air: parsed.count_air.unwrap_or(true),
+            faults: parsed.faults,
         };
         scenario.check().map_err(invalid)?;
         Ok(scenario)
