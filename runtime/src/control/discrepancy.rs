@@ -203,9 +203,7 @@ impl Discrepancies {
 
     /// Whether an actuator downstream of `actuator` runs although commanded off.
     pub fn runaway_downstream_of(&self, actuator: Actuator) -> bool {
-        self.alarms[actuator.index() + 1..]
-            .iter()
-            .any(|a| *a == Some(Disagreement::RunsWhenOff))
+        self.alarms[actuator.index() + 1..].contains(&Some(Disagreement::RunsWhenOff))
     }
 
     /// Alarms raised so far, per actuator.
