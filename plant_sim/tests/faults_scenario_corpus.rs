@@ -117,7 +117,7 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "unknown_top_key.toml",
-        r#"unknown_top_key.toml:2: key `speed`: unknown field `speed`, expected one of `params`, `seed`, `initial`, `demand`, `change`, `noise`, `count_air`"#,
+        r#"unknown_top_key.toml:2: key `speed`: unknown field `speed`, expected one of `params`, `seed`, `initial`, `demand`, `change`, `noise`, `count_air`, `faults`"#,
     ),
 ];
 

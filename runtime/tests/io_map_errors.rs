@@ -356,7 +356,7 @@ fn bad_plant_values_are_refused_with_file_line_key() {
         (
             "[plant]\nbuffer_volume = 17.42",
             1,
-            r#"[plant]: key "buffer_volume": unknown key; expected one of buffer_volume_l, buffer_full_switch_pct, buffer_empty_switch_pct, mini_hopper_volume_l, bulk_density_kg_per_l, vibration_conveyor_l_per_s, discharge_s, belt_conveyor, vacuum_pump_1, vacuum_pump_2"#,
+            r#"[plant]: key "buffer_volume": unknown key; expected one of buffer_volume_l, buffer_full_switch_pct, buffer_empty_switch_pct, mini_hopper_volume_l, bulk_density_kg_per_l, vibration_conveyor_l_per_s, discharge_s, discrepancy_s, belt_conveyor, vacuum_pump_1, vacuum_pump_2"#,
         ),
         (
             "[plant.belt_conveyor]\nmin_rpm = 450\nmax_rpm = 400",

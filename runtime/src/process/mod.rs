@@ -2,7 +2,8 @@
 //! (the `process_image!` invocation below), and everything that follows from the description.
 //!
 //! Each signal states its field (where the control program sees it), its io_map name, its
-//! kind ([`kind`]: bit, number, wrapping counter, a bit of a status word), its class
+//! kind ([`kind`]: bit, number, wrapping counter, a bit of a status word, an actuator's
+//! running feedback that reads "no feedback" when unmapped), its class
 //! ([`Class`]) and its doc. Generated from that one list:
 //!
 //! - [`SIGNALS`]: the table of every signal ([`SignalSpec`]), for tools and tests;
