@@ -3,7 +3,7 @@
 
 use plant_sim::params::Params;
 use plant_sim::plant::{Commands, Plant};
-use plant_sim::scenario::{Demand, InitialLevels, Scenario};
+use plant_sim::scenario::{Demand, Faults, InitialLevels, Scenario};
 
 /// Relative-or-absolute closeness.
 fn close(a: f64, b: f64, tol: f64) -> bool {
@@ -90,6 +90,28 @@ fn belt_conveyor_speed_command_is_clamped_or_off() {
         assert_close!(r.power_w.belt_conveyor, w, 1e-12);
         assert_eq!(r.belt_conveyor_running, rpm > 0.0);
     }
+}
+
+#[test]
+fn a_belt_that_cannot_be_stopped_keeps_its_last_speed_but_takes_new_ones() {
+    let scenario = Scenario {
+        faults: Faults {
+            belt_conveyor_cannot_stop: true,
+        },
+        ..quiet(0.01, [80.0, 10.0, 50.0, 50.0, 50.0])
+    };
+    let mut plant = Plant::new(&scenario);
+    // Never run: off stays off.
+    run(&mut plant, belt(0.0), 10);
+    assert!(!plant.readings().belt_conveyor_running);
+    run(&mut plant, belt(1000.0), 10);
+    run(&mut plant, belt(0.0), 10);
+    let r = plant.readings();
+    assert!(r.belt_conveyor_running);
+    assert_eq!(r.belt_conveyor_rpm, 1000.0);
+    run(&mut plant, belt(1500.0), 10);
+    run(&mut plant, Commands::default(), 10);
+    assert_eq!(plant.readings().belt_conveyor_rpm, 1500.0);
 }
 
 #[test]

@@ -19,11 +19,13 @@
 //!   requires, can use or only reports; decoding of the image into
 //!   [`process::ProcessInputs`] and typed output handles.
 //! - [`control`]: the control program as pure logic over the process inputs: controllers
-//!   ([`control::ControllerKind`]), pump sequences, interlocks.
+//!   ([`control::ControllerKind`]), pump sequences, interlocks, feedback monitoring
+//!   ([`control::discrepancy`]: actuators that do not obey their command).
 //! - [`episode`]: the run's account from the device's meters (run totals, episodes of 15 s
 //!   of plant time) and the reward of eq. 35.
 //! - [`events`]: the run's changes of state (link lost and restored, connection attempts,
-//!   refused requests, the device's watchdog, interlocks' first trips, the safe state) as
+//!   refused requests, the device's watchdog, interlocks' first trips, discrepancy alarms,
+//!   the safe state) as
 //!   `Copy` events in a bounded queue to a thread outside the scan, and a live status.
 //! - [`scan`]: the scan loop and its clocks (realtime, lockstep, virtual), ending in the safe
 //!   state; [`scan::RunReport`].

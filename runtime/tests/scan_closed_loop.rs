@@ -5,7 +5,8 @@
 //! signal name) and the published figures: belt 0.01/60 L/s per rpm, pumps evacuate then
 //! convey at a constant rate into a container discharged at switch-off, vibration conveyor
 //! 0.40 L/s, demand 0.1 L/s from the dosing buffer, 17.42 L buffers, 9.1 L mini hoppers.
-//! It steps when the runtime writes the `step` register, as the simulator does in lockstep.
+//! It steps when the runtime writes the `step` register, as the simulator does in lockstep, and
+//! serves the running feedback of actuators that obey.
 
 use core::sync::atomic::AtomicBool;
 
@@ -97,6 +98,10 @@ impl TinyPlant {
             "buffer_3_full",
             "mini_hopper_1_overflow",
             "mini_hopper_2_overflow",
+            "belt_conveyor_running",
+            "vacuum_pump_1_running",
+            "vibration_conveyor_running",
+            "vacuum_pump_2_running",
             "mini_hopper_1_level",
             "mini_hopper_2_level",
             "buffer_1_level",
@@ -227,7 +232,13 @@ impl TinyPlant {
 
     fn publish(&mut self) {
         let a = self.addr.clone();
+        let c = self.commands();
         let di = self.bank.discrete_inputs_mut();
+        // The running feedback: every actuator obeys its command.
+        di[usize::from(a["belt_conveyor_running"])] = c.belt_conveyor_rpm >= 450.0;
+        di[usize::from(a["vacuum_pump_1_running"])] = c.vacuum_pump_1_on;
+        di[usize::from(a["vibration_conveyor_running"])] = c.vibration_conveyor_on;
+        di[usize::from(a["vacuum_pump_2_running"])] = c.vacuum_pump_2_on;
         let pct = |v: f64, cap: f64| 100.0 * v / cap;
         di[usize::from(a["buffer_1_empty"])] = pct(self.buffer_1, BUFFER_L) < 20.0;
         di[usize::from(a["buffer_1_full"])] = pct(self.buffer_1, BUFFER_L) >= 80.0;
