@@ -39,10 +39,11 @@
 //!   every actuator upstream of it (in the flow order belt conveyor → vacuum pump 1 →
 //!   vibration conveyor → vacuum pump 2) is forced off while the alarm lasts, so what the
 //!   runaway can still move is bounded by what its source holds now. The actuators
-//!   downstream keep running under their own interlocks, which take its material away as
-//!   far as their destinations have room (e.g. a belt that cannot be stopped: nothing
-//!   upstream to stop, vacuum pump 1 keeps emptying mini hopper 1 into buffer 2 until buffer
-//!   2's switch stops it).
+//!   downstream are not stopped: under their own interlocks, as the controller runs them,
+//!   they take its material away as far as their destinations have room (an interlock only
+//!   forces off, never on). A belt that cannot be stopped has nothing upstream to stop:
+//!   vacuum pump 1 may keep emptying mini hopper 1 into buffer 2 until buffer 2's switch
+//!   stops it, and beyond that only the plant's own protection (a main contactor) can act.
 //! - An actuator that does not run although commanded on moves nothing; the level
 //!   interlocks of the stages upstream act as its source fills, as they do for any stop.
 //!
@@ -71,7 +72,7 @@ pub struct InterlockConfig {
     /// Safety margin on a destination's room (L).
     pub room_margin_l: f64,
     /// The interlocks act (default). `false` passes every command through unchanged and
-    /// counts no trip: only for tests that must show what the interlocks prevent (the fault
+    /// counts no trip (nor discrepancy alarm): only for tests that must show what the interlocks prevent (the fault
     /// tests run random actions with them off and require a spill). Never turn them off on a
     /// plant.
     #[serde(default = "enabled_by_default")]
