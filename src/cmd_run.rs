@@ -279,6 +279,17 @@ fn print_summary(r: &RunReport) {
             r.unconfirmed_steps, r.plant_clock_max_divergence_s
         );
     }
+    if r.discrepancy_alarms.total() > 0 {
+        let alarms: Vec<String> = runtime::control::Actuator::ALL
+            .into_iter()
+            .filter(|&a| r.discrepancy_alarms.get(a) > 0)
+            .map(|a| format!("{} {}", a.name(), r.discrepancy_alarms.get(a)))
+            .collect();
+        println!(
+            "  discrepancy alarms (feedback disagreed with the command): {}",
+            alarms.join(", ")
+        );
+    }
     if r.events_dropped > 0 {
         println!("  events dropped (queue full): {}", r.events_dropped);
     }

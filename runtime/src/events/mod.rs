@@ -4,7 +4,9 @@
 //! told when it happens: the link lost (with the failed request and its cause), each
 //! connection attempt, the link restored, requests the device refuses, the device's
 //! watchdog tripped or cleared, the first trip of each interlock, the device's plant clock
-//! diverging from the steps it confirmed, the final safe-state write. So the scan's [`Monitor`] compares each scan with the one before and, on a change,
+//! diverging from the steps it confirmed, each discrepancy alarm (an actuator whose feedback
+//! disagrees with its command), the final safe-state write. So the scan's [`Monitor`]
+//! compares each scan with the one before and, on a change,
 //! pushes a small `Copy` [`Event`] into a bounded queue made up front ([`channel`]: a std
 //! `sync_channel`, whose buffer is allocated when it is created; [`EventSender::send`] is a
 //! `try_send` that never blocks and never allocates). When the queue is full the event is
@@ -28,7 +30,7 @@ use core::sync::atomic::{AtomicU8, AtomicU32, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::time::Duration;
 
-use crate::control::InterlockId;
+use crate::control::{Actuator, Disagreement, InterlockId};
 use crate::scan::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportError};
 
@@ -138,6 +140,18 @@ pub enum Event {
         fault: PlantClockFault,
         /// Past the bound: the run ends.
         fatal: bool,
+    },
+    /// An actuator's discrepancy alarm was raised: its running feedback disagreed with its
+    /// command for the discrepancy time (it is locked out, see [`crate::control::interlock`]).
+    DiscrepancyAlarm {
+        /// Scan index.
+        scan: u64,
+        /// Plant time (s).
+        plant_time_s: f64,
+        /// The actuator.
+        actuator: Actuator,
+        /// How it disagrees.
+        disagreement: Disagreement,
     },
     /// The safe state written when the loop ended.
     SafeState {

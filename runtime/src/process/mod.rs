@@ -2,7 +2,8 @@
 //! (the `process_image!` invocation below), and everything that follows from the description.
 //!
 //! Each signal states its field (where the control program sees it), its io_map name, its
-//! kind ([`kind`]: bit, number, wrapping counter, a bit of a status word), its class
+//! kind ([`kind`]: bit, number, wrapping counter, a bit of a status word, an actuator's
+//! running feedback that reads "no feedback" when unmapped), its class
 //! ([`Class`]) and its doc. Generated from that one list:
 //!
 //! - [`SIGNALS`]: the table of every signal ([`SignalSpec`]), for tools and tests;
@@ -91,6 +92,14 @@ process_image! {
         watchdog_tripped: Bit, Optional else false;
         /// The device's own plant clock (s), compared with the scan's confirmed plant time.
         device_plant_time_s: Number = "plant_time", Reported;
+        /// Belt conveyor running (feedback). Unmapped: no feedback, not monitored.
+        belt_conveyor_running: Feedback, Optional else None;
+        /// Vacuum pump 1 running (feedback). Unmapped: no feedback, not monitored.
+        vacuum_pump_1_running: Feedback, Optional else None;
+        /// Vibration conveyor running (feedback). Unmapped: no feedback, not monitored.
+        vibration_conveyor_running: Feedback, Optional else None;
+        /// Vacuum pump 2 running (feedback). Unmapped: no feedback, not monitored.
+        vacuum_pump_2_running: Feedback, Optional else None;
     }
     groups {
         /// The device's energy (J) and volume (L) counters (raw, wrapping), as read in one
