@@ -23,13 +23,15 @@
 //!   ([`control::discrepancy`]: actuators that do not obey their command).
 //! - [`episode`]: the run's account from the device's meters (run totals, episodes of 15 s
 //!   of plant time) and the reward of eq. 35.
+//! - [`report`]: what a run reports ([`report::RunReport`], the safe state, the plant-clock
+//!   fault): plain data below both `events` and `scan`.
 //! - [`events`]: the run's changes of state (link lost and restored, connection attempts,
 //!   refused requests, the device's watchdog, interlocks' first trips, discrepancy alarms,
-//!   the safe state) as
-//!   `Copy` events in a bounded queue to a thread outside the scan, and a live status.
+//!   the safe state) as `Copy` events in a bounded queue to a thread outside the scan, and a
+//!   live status; what makes a finished run a failure.
 //! - [`scan`]: the scan loop and its clocks (realtime, lockstep, virtual), ending in the safe
-//!   state; [`scan::RunReport`]; which clock a device runs (read from its status word at
-//!   start) and the device's plant clock against the steps it confirmed.
+//!   state; which clock a device runs (read from its status word at start) and the device's
+//!   plant clock against the steps it confirmed.
 //! - [`timing`] (absolute deadlines, wake-up strategies, real-time settings), [`os`] (the
 //!   Linux calls behind them, the crate's only `unsafe`), [`stats`] (allocation-free
 //!   histograms of the scan's phases).
@@ -64,6 +66,7 @@ pub mod modbus;
 pub mod os;
 pub mod plan;
 pub mod process;
+pub mod report;
 pub mod retain;
 pub mod scan;
 pub mod stats;

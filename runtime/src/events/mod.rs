@@ -31,7 +31,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError
 use std::time::Duration;
 
 use crate::control::{Actuator, Disagreement, InterlockId};
-use crate::scan::{PlantClockFault, SafeState};
+use crate::report::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportError};
 
 pub use describe::{Describer, Severity};

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use crate::control::{Actuator, Discrepancies, DiscrepancyAlarms, InterlockId, InterlockTrips};
-use crate::scan::{PlantClockFault, SafeState};
+use crate::report::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportCounters};
 
 use super::{Event, EventSender, LinkState, LiveStatus, RequestFailure, Status};

@@ -6,7 +6,7 @@
 //! exits non-zero with these, each saying which. Nothing here panics.
 
 use crate::control::{Actuator, DiscrepancyAlarms};
-use crate::scan::{PlantClockFault, RunReport, SafeState};
+use crate::report::{PlantClockFault, RunReport, SafeState};
 use crate::transport::{ConnectFailure, FailureCounts};
 
 /// Why a run failed.

@@ -15,12 +15,11 @@
 //! [`PlantClockCheck::bound_s`] (the larger of 1 s and 1 % of plant time) the run ends
 //! with [`PlantClockFault`]. The comparison allocates nothing and never panics.
 
-use serde::Serialize;
-
 use super::Clock;
 use crate::image::Image;
 use crate::io_map::{IoMap, SignalId};
 use crate::process::{BindError, Binding, Signal};
+use crate::report::PlantClockFault;
 use crate::transport::{Transport, TransportError};
 
 /// The clock a device runs, as its status word says.
@@ -139,24 +138,6 @@ pub fn check_clock(clock: Clock, device: DeviceClock) -> Result<(), ClockMismatc
         (false, DeviceClock::Steps) => Err(ClockMismatch::DeviceSteps),
         _ => Ok(()),
     }
-}
-
-/// The device's plant clock diverged from the steps it confirmed by more than the bound.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, thiserror::Error)]
-#[error(
-    "the device's plant clock diverged from the steps it confirmed: {device_s:.3} s on the device against {confirmed_s:.3} s confirmed (divergence {divergence_s:+.3} s, bound {bound_s:.3} s) at scan {scan}"
-)]
-pub struct PlantClockFault {
-    /// Scan index.
-    pub scan: u64,
-    /// The scan's confirmed plant time (s), since the first reading of the device's clock.
-    pub confirmed_s: f64,
-    /// The device's plant time (s), since its first reading.
-    pub device_s: f64,
-    /// `device_s - confirmed_s`.
-    pub divergence_s: f64,
-    /// The bound it exceeded.
-    pub bound_s: f64,
 }
 
 /// What one comparison found.

@@ -22,7 +22,7 @@
 //! scans are [`RunReport::unconfirmed_steps`]). Deterministic, and independent of the wall
 //! clock. The run's length (`duration_s`) counts scans, so a device that refuses steps
 //! cannot keep a run going. In a stepping run the device's `plant_time` register, when
-//! mapped, is compared with that plant time ([`clock`]); a divergence past its bound ends the
+//! mapped, is compared with that plant time ([`PlantClockCheck`]); a divergence past its bound ends the
 //! run ([`RunReport::plant_clock_fault`]).
 //!
 //! Comm loss: a failed read marks the tags Stale, then CommLost (see [`crate::image`]), and
@@ -62,12 +62,13 @@ use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrateg
 use crate::transport::{Transport, TransportError};
 
 mod clock;
-mod report;
-pub use clock::{
-    ClockError, ClockMismatch, ClockVerdict, DeviceClock, PlantClockCheck, PlantClockFault,
-    STATUS_LOCKSTEP_BIT, check_clock, device_clock,
+pub use crate::report::{
+    ExecUs, LatenessUs, PlantClockFault, RunReport, SafeState, SafeStateError,
 };
-pub use report::{ExecUs, LatenessUs, RunReport, SafeState, SafeStateError};
+pub use clock::{
+    ClockError, ClockMismatch, ClockVerdict, DeviceClock, PlantClockCheck, STATUS_LOCKSTEP_BIT,
+    check_clock, device_clock,
+};
 
 /// How scan time relates to plant time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

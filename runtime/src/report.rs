@@ -1,6 +1,8 @@
 //! What a run reports: [`RunReport`] (the JSON of `ecoscan run --report`), its timing
-//! summaries and whether the device confirmed the final safe state ([`SafeState`]). Plain
-//! data, filled in by [`super::Scanner::report`].
+//! summaries, whether the device confirmed the final safe state ([`SafeState`]) and why a
+//! lockstep run ended on the device's clock ([`PlantClockFault`]). Plain data, filled in by
+//! [`crate::scan::Scanner::report`] and read by [`crate::events`]; it sits below both, so
+//! neither imports the other back.
 
 use serde::Serialize;
 
@@ -11,7 +13,6 @@ use crate::process::CounterFault;
 use crate::stats::Percentiles;
 use crate::timing::RtReport;
 
-use super::PlantClockFault;
 use crate::transport::{ConnectFailure, FailureCounts, TransportError};
 
 /// Why the safe state was not confirmed.
@@ -133,7 +134,7 @@ pub struct RunReport {
     /// Events dropped because their queue was full (0 without a monitor).
     pub events_dropped: u64,
     /// Scans that wrote nothing because an output could not be encoded (0 for a bound
-    /// map; see [`Scanner::scan`](super::Scanner::scan)).
+    /// map; see [`Scanner::scan`](crate::scan::Scanner::scan)).
     pub unwritten_scans: u64,
     /// Scans of a stepping clock whose step the device did not confirm (their plant time
     /// was not advanced).
@@ -178,4 +179,22 @@ pub struct RunReport {
     pub counter_faults: Vec<CounterFault>,
     /// Real-time settings applied.
     pub realtime: RtReport,
+}
+
+/// The device's plant clock diverged from the steps it confirmed by more than the bound.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, thiserror::Error)]
+#[error(
+    "the device's plant clock diverged from the steps it confirmed: {device_s:.3} s on the device against {confirmed_s:.3} s confirmed (divergence {divergence_s:+.3} s, bound {bound_s:.3} s) at scan {scan}"
+)]
+pub struct PlantClockFault {
+    /// Scan index.
+    pub scan: u64,
+    /// The scan's confirmed plant time (s), since the first reading of the device's clock.
+    pub confirmed_s: f64,
+    /// The device's plant time (s), since its first reading.
+    pub device_s: f64,
+    /// `device_s - confirmed_s`.
+    pub divergence_s: f64,
+    /// The bound it exceeded.
+    pub bound_s: f64,
 }
