@@ -28,7 +28,10 @@
 //! * Belt conveyor: `q = α_bc·n` (eq. 26), `n` = 0 (off) or clamped to its speed range;
 //!   power linear in `n`.
 //! * Vibration conveyor: on/off, constant flow and power, air while on.
-//! * Vacuum pumps: see [`vacuum_pump`]; power and air in every phase while on.
+//! * Vacuum pumps: see [`vacuum_pump`]; power and air in every phase while on. The scenario's
+//!   [`PumpModel`] chooses the kind: `container` (a container discharged at switch-off) or
+//!   `direct` (a constant rate straight into the buffer below while on, what does not fit
+//!   spills, counted like every overflow).
 //! * Rotary feeder: its speed follows the demand, `n = q_d/α_rot`, clamped to its range; below
 //!   the minimum speed it runs intermittently at the minimum speed (power scaled by the duty
 //!   cycle); above the maximum it delivers its maximum. It turns (and draws power) whenever
@@ -47,8 +50,8 @@
 pub mod limit;
 pub mod vacuum_pump;
 
-pub use limit::{EnergyLimit, StageLimit, energy_limit, energy_limit_j_per_l};
-pub use vacuum_pump::{PumpCurve, VacuumPump};
+pub use limit::{EnergyLimit, StageLimit, energy_limit, energy_limit_for, energy_limit_j_per_l};
+pub use vacuum_pump::{PumpCurve, PumpModel, VacuumPump};
 
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
@@ -233,6 +236,7 @@ pub struct Plant {
     params: Params,
     curve_1: PumpCurve,
     curve_2: PumpCurve,
+    pump_model: PumpModel,
     step_s: f64,
     steps: u64,
     commands: Commands,
@@ -308,6 +312,7 @@ impl Plant {
             params: p,
             curve_1: PumpCurve::vacuum_pump_1(&p),
             curve_2: PumpCurve::vacuum_pump_2(&p),
+            pump_model: scenario.pump_model,
             step_s,
             steps: 0,
             commands: Commands::default(),
@@ -377,6 +382,11 @@ impl Plant {
     /// Vacuum pump 1's and 2's curves in force.
     pub fn pump_curves(&self) -> (PumpCurve, PumpCurve) {
         (self.curve_1, self.curve_2)
+    }
+
+    /// The kind of vacuum pump both pumps are.
+    pub fn pump_model(&self) -> PumpModel {
+        self.pump_model
     }
 
     /// Vacuum pump 1's and 2's states.
@@ -574,7 +584,8 @@ impl Plant {
         let mut air_nm3_per_h = ActuatorValues::default();
 
         // Events at the start of the step: a pump switched off discharges its container
-        // through the flap into the downstream buffer (what does not fit spills).
+        // through the flap into the downstream buffer (what does not fit spills); a direct
+        // model's pump holds nothing, so it only resets.
         if !c.vacuum_pump_2_on {
             let (_, discharged) = self.pump_2.step(&self.curve_2, false, dt, 0.0);
             fill(
@@ -624,12 +635,29 @@ impl Plant {
             self.meters.shortfall_l += demand * dt - out;
         }
 
-        // Vacuum pump 2 conveying: mini hopper 2 -> its container (eq. 29–30).
+        // Vacuum pump 2 conveying: mini hopper 2 -> its container, or straight into dosing
+        // buffer 3 for the direct model (eq. 29–30).
         if c.vacuum_pump_2_on {
-            let (moved, _) = self
-                .pump_2
-                .step(&self.curve_2, true, dt, self.mini_hopper_2_l);
-            self.mini_hopper_2_l -= moved;
+            match self.pump_model {
+                PumpModel::Container => {
+                    let (moved, _) =
+                        self.pump_2
+                            .step(&self.curve_2, true, dt, self.mini_hopper_2_l);
+                    self.mini_hopper_2_l -= moved;
+                }
+                PumpModel::Direct => {
+                    let moved =
+                        self.pump_2
+                            .step_direct(&self.curve_2, true, dt, self.mini_hopper_2_l);
+                    self.mini_hopper_2_l -= moved;
+                    fill(
+                        &mut self.buffer_3_l,
+                        moved,
+                        p.buffer_3_capacity_l,
+                        &mut self.meters.spilled_l.buffer_3,
+                    );
+                }
+            }
             power.vacuum_pump_2 = p.vacuum_pump_2_power_w;
             air_nm3_per_h.vacuum_pump_2 = p.vacuum_pump_2_air_nm3_per_h;
         }
@@ -649,12 +677,29 @@ impl Plant {
             air_nm3_per_h.vibration_conveyor = p.vibration_conveyor_air_nm3_per_h;
         }
 
-        // Vacuum pump 1 conveying: mini hopper 1 -> its container (eq. 27–28).
+        // Vacuum pump 1 conveying: mini hopper 1 -> its container, or straight into buffer 2
+        // for the direct model (eq. 27–28).
         if c.vacuum_pump_1_on {
-            let (moved, _) = self
-                .pump_1
-                .step(&self.curve_1, true, dt, self.mini_hopper_1_l);
-            self.mini_hopper_1_l -= moved;
+            match self.pump_model {
+                PumpModel::Container => {
+                    let (moved, _) =
+                        self.pump_1
+                            .step(&self.curve_1, true, dt, self.mini_hopper_1_l);
+                    self.mini_hopper_1_l -= moved;
+                }
+                PumpModel::Direct => {
+                    let moved =
+                        self.pump_1
+                            .step_direct(&self.curve_1, true, dt, self.mini_hopper_1_l);
+                    self.mini_hopper_1_l -= moved;
+                    fill(
+                        &mut self.buffer_2_l,
+                        moved,
+                        p.buffer_2_capacity_l,
+                        &mut self.meters.spilled_l.buffer_2,
+                    );
+                }
+            }
             power.vacuum_pump_1 = p.vacuum_pump_1_power_w;
             air_nm3_per_h.vacuum_pump_1 = p.vacuum_pump_1_air_nm3_per_h;
         }

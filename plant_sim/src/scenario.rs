@@ -7,6 +7,7 @@
 //! ```toml
 //! seed = 7
 //! count_air = true            # eq. 31–33 E_p terms; false = the lab's electrical-only model
+//! pump_model = "container"    # or "direct": constant-rate pumps into the buffer below
 //! [params]
 //! step_s = 0.5
 //! [initial]                   # levels in % of each element's capacity
@@ -33,6 +34,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::params::{Params, ParamsPatch};
+use crate::plant::PumpModel;
 
 /// Plant time at which [`Scenario::drift`] changes the plant: 450 episodes of 15 s (the
 /// paper's learning had settled by episode 450, section 6).
@@ -155,6 +157,8 @@ pub struct Scenario {
     pub count_air: bool,
     /// Actuator faults (none by default).
     pub faults: Faults,
+    /// The kind of both vacuum pumps ([`PumpModel::Container`] by default).
+    pub pump_model: PumpModel,
 }
 
 /// A scenario that could not be read.
@@ -200,6 +204,8 @@ struct ScenarioFile {
     count_air: Option<bool>,
     #[serde(default)]
     faults: Faults,
+    #[serde(default)]
+    pump_model: PumpModel,
 }
 
 #[derive(Deserialize)]
@@ -221,7 +227,7 @@ struct Problem {
 
 impl Scenario {
     /// The nominal lab plant: default parameters, constant demand 0.1 L/s, no noise, air
-    /// counted, no changes, seed 0.
+    /// counted, no changes, seed 0, container pumps.
     pub fn nominal() -> Scenario {
         Scenario {
             params: Params::default(),
@@ -232,6 +238,7 @@ impl Scenario {
             noise: Noise::default(),
             count_air: true,
             faults: Faults::default(),
+            pump_model: PumpModel::Container,
         }
     }
 
@@ -334,6 +341,7 @@ impl Scenario {
             noise: parsed.noise,
             count_air: parsed.count_air.unwrap_or(true),
             faults: parsed.faults,
+            pump_model: parsed.pump_model,
         };
         scenario.check().map_err(invalid)?;
         Ok(scenario)

@@ -92,6 +92,14 @@ const CASES: &[(&str, &str)] = &[
         r#"params_not_table.toml:1: key `params`: invalid type: integer `3`, expected struct Params"#,
     ),
     (
+        "pump_model_number.toml",
+        r#"pump_model_number.toml:1: key `pump_model`: wanted string or table"#,
+    ),
+    (
+        "pump_model_unknown.toml",
+        r#"pump_model_unknown.toml:2: key `pump_model`: unknown variant `pipe`, expected `container` or `direct`"#,
+    ),
+    (
         "seed_string.toml",
         r#"seed_string.toml:1: key `seed`: invalid type: string "forty-two", expected u64"#,
     ),
@@ -117,7 +125,7 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "unknown_top_key.toml",
-        r#"unknown_top_key.toml:2: key `speed`: unknown field `speed`, expected one of `params`, `seed`, `initial`, `demand`, `change`, `noise`, `count_air`, `faults`"#,
+        r#"unknown_top_key.toml:2: key `speed`: unknown field `speed`, expected one of `params`, `seed`, `initial`, `demand`, `change`, `noise`, `count_air`, `faults`, `pump_model`"#,
     ),
 ];
 

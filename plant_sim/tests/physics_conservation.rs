@@ -1,9 +1,10 @@
 //! Conservation of material (paper eq. 25–30 summed over the plant): initial + supplied =
 //! stored + in pumps + delivered + spilled, under random commands, drift and a demand
-//! schedule, to 1e-9 relative over 10⁶ steps.
+//! schedule, to 1e-9 relative over 10⁶ steps; and the same for the direct pump model
+//! (constant-rate pumps straight into the buffer below).
 
 use plant_sim::params::Params;
-use plant_sim::plant::{Commands, Plant};
+use plant_sim::plant::{Commands, Plant, PumpModel};
 use plant_sim::scenario::{Demand, DemandPoint, Noise, Scenario};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
@@ -92,6 +93,46 @@ fn conservation_with_coarse_steps_and_overfull_buffers() {
     scenario.initial.buffer_3_pct = 95.0;
     scenario.demand = Demand::Constant(0.0);
     let plant = random_run(&scenario, 200_000, 12, 7);
+    let (rel, _) = imbalance(&plant);
+    assert!(rel < 1e-9, "relative imbalance {rel:e}");
+    let s = plant.meters().spilled_l;
+    assert!(s.buffer_2 > 0.0 && s.buffer_3 > 0.0, "{s:?}");
+}
+
+#[test]
+fn conservation_with_direct_pumps_under_drift_and_overfull_buffers() {
+    // Fine steps with drift and a shortfall-making schedule, then coarse steps with buffers
+    // 2 and 3 nearly full, so the direct pumps' inflow spills.
+    let fine = Scenario {
+        pump_model: PumpModel::Direct,
+        demand: Demand::Schedule(vec![
+            DemandPoint {
+                from_s: 0.0,
+                l_per_s: 0.1,
+            },
+            DemandPoint {
+                from_s: 1500.0,
+                l_per_s: 0.35,
+            },
+        ]),
+        ..Scenario::drift_at(2000.0)
+    };
+    let plant = random_run(&fine, 300_000, 1000, 43);
+    let (rel, input) = imbalance(&plant);
+    assert!(rel < 1e-9, "relative imbalance {rel:e} of {input} L");
+    let m = plant.meters();
+    assert!(m.delivered_l > 50.0 && m.shortfall_l > 1.0, "{m:?}");
+    assert_eq!(plant.inventory().in_pumps_l, 0.0);
+
+    let mut coarse = Scenario {
+        pump_model: PumpModel::Direct,
+        ..Scenario::nominal()
+    };
+    coarse.params.step_s = 0.5;
+    coarse.initial.buffer_2_pct = 95.0;
+    coarse.initial.buffer_3_pct = 95.0;
+    coarse.demand = Demand::Constant(0.0);
+    let plant = random_run(&coarse, 200_000, 12, 8);
     let (rel, _) = imbalance(&plant);
     assert!(rel < 1e-9, "relative imbalance {rel:e}");
     let s = plant.meters().spilled_l;

@@ -2,7 +2,9 @@
 //! real run that cannot beat it.
 
 use plant_sim::params::Params;
-use plant_sim::plant::{Commands, Plant, energy_limit, energy_limit_j_per_l};
+use plant_sim::plant::{
+    Commands, Plant, PumpModel, energy_limit, energy_limit_for, energy_limit_j_per_l,
+};
 use plant_sim::scenario::Scenario;
 
 fn close(a: f64, b: f64) -> bool {
@@ -75,11 +77,67 @@ fn drifted_pumps_change_the_limit() {
 }
 
 #[test]
+fn direct_pump_limit_by_hand() {
+    // Constant-rate pumps: P / (f·q̄) and air / (f·q̄), the evacuation amortised over an
+    // unbounded cycle; the other stages as for the container model.
+    let p = Params::default();
+    let air_w = 1.0 / 3600.0 * 0.11 * 3.6e6; // 1 Nm³/h = 110 W electrical equivalent
+    let container = energy_limit(&p, 0.1, true);
+    let direct = energy_limit_for(&p, PumpModel::Direct, 0.1, true);
+    for (got, e, a) in [
+        (direct.vacuum_pump_1, 305.0 / 0.53, air_w / 0.53),
+        (direct.vacuum_pump_2, 456.0 / 0.373, air_w / 0.373),
+    ] {
+        assert!(close(got.electrical_j_per_l, e), "{got:?} vs {e}");
+        assert!(close(got.air_j_per_l, a), "{got:?} vs {a}");
+    }
+    assert_eq!(direct.vacuum_pump_1_best_on_s, f64::INFINITY);
+    assert_eq!(direct.vacuum_pump_2_best_on_s, f64::INFINITY);
+    for ((_, c), (_, d)) in [0, 2, 4].map(|i| (container.stages()[i], direct.stages()[i])) {
+        assert_eq!(c, d);
+    }
+    // The figures in numbers (J/L), rounded: pumps 575.47 + 1222.52 electrical,
+    // 207.55 + 294.91 air; with the other stages of `energy_limit_by_hand`: 3254.57 electrical, 639.95 air.
+    let electrical =
+        direct.total_j_per_l() - direct.stages().iter().map(|s| s.1.air_j_per_l).sum::<f64>();
+    assert!((electrical - 3254.57).abs() < 0.01, "{electrical}");
+    assert!(
+        (direct.total_j_per_l() - 3254.57 - 639.95).abs() < 0.01,
+        "{}",
+        direct.total_j_per_l()
+    );
+    // The default is the container model.
+    assert_eq!(
+        energy_limit_for(&p, PumpModel::Container, 0.1, true),
+        container
+    );
+    // Drift scales the rate: pump 1 at 1.3×.
+    let drift = Params {
+        vacuum_pump_1_flow_factor: 1.3,
+        ..Params::default()
+    };
+    let d = energy_limit_for(&drift, PumpModel::Direct, 0.1, false);
+    assert!(close(
+        d.vacuum_pump_1.electrical_j_per_l,
+        305.0 / (1.3 * 0.53)
+    ));
+}
+
+#[test]
 fn a_level_switch_controller_does_not_beat_the_limit() {
-    // Full pump cycles on the switches, belt at 1850 rpm: close to, but above, the limit.
-    // The limit is a steady-state bound, so the run must not live off stored material: it
-    // ends with at least the initial inventory (checked below).
-    let mut scenario = Scenario::nominal();
+    for model in [PumpModel::Container, PumpModel::Direct] {
+        level_switch_run(model);
+    }
+}
+
+/// Full pump cycles on the switches, belt at 1850 rpm: close to, but above, the limit.
+/// The limit is a steady-state bound, so the run must not live off stored material: it
+/// ends with at least the initial inventory (checked below).
+fn level_switch_run(pump_model: PumpModel) {
+    let mut scenario = Scenario {
+        pump_model,
+        ..Scenario::nominal()
+    };
     scenario.params.step_s = 0.025;
     let mut plant = Plant::new(&scenario);
     let (mut on1, mut on2) = (0u32, 0u32);
@@ -116,8 +174,17 @@ fn a_level_switch_controller_does_not_beat_the_limit() {
         "{inv:?}"
     );
     assert!(m.shortfall_l < 1e-9 && m.spilled_total_l() == 0.0, "{m:?}");
-    let limit = energy_limit_j_per_l(plant.params(), 0.1, true);
+    let limit = energy_limit_for(plant.params(), pump_model, 0.1, true).total_j_per_l();
+    if pump_model == PumpModel::Container {
+        assert_eq!(limit, energy_limit_j_per_l(plant.params(), 0.1, true));
+    }
     let j_per_l = m.total_j(true) / m.delivered_l;
-    assert!(j_per_l > limit, "{j_per_l} J/L vs limit {limit}");
-    assert!(j_per_l < 1.5 * limit, "{j_per_l} J/L vs limit {limit}");
+    assert!(
+        j_per_l > limit,
+        "{pump_model:?}: {j_per_l} J/L vs limit {limit}"
+    );
+    assert!(
+        j_per_l < 1.5 * limit,
+        "{pump_model:?}: {j_per_l} J/L vs limit {limit}"
+    );
 }

@@ -21,7 +21,7 @@ fn parse_errors_name_file_line_and_key() {
         (
             "seed = 1\nbogus = 3\n",
             "plant.toml:2: key `bogus`: unknown field `bogus`, expected one of `params`, \
-             `seed`, `initial`, `demand`, `change`, `noise`, `count_air`, `faults`",
+             `seed`, `initial`, `demand`, `change`, `noise`, `count_air`, `faults`, `pump_model`",
         ),
         (
             "[initial]\nbuffer_2_pct = 50.0\nbuffer_1_pct = 120.0\n",

@@ -13,6 +13,15 @@
 //!   (rising flow, [`super::PumpCurve`]) `V(τ)/(d + τ)` rises with τ, so the best cycle runs
 //!   until the container is full (nominally pump 1: 305 W·4.575 s / 2.124 L = 656.9 J/L;
 //!   pump 2: 456 W·9.5 s / 3.178 L = 1363.0 J/L, plus air at the same on-time);
+//! * vacuum pumps of the direct model ([`super::PumpModel::Direct`], constant rate `r = f·q̄`
+//!   after the evacuation `d`): a cycle of on-time `T` moves `r·(T − d)` for `P·T`, whose
+//!   J/L `P·T/(r·(T − d))` falls towards `P/r` as `T` grows. The limit takes that infimum,
+//!   i.e. it assumes the evacuation is amortised over an unbounded cycle: a bound no
+//!   controller beats, though none reaches it, since every finite cycle conveying `V` pays
+//!   `P·d/V` more (a cycle filling buffer 2's whole 17.42 L adds 305 W·0.567 s/17.42 L =
+//!   9.9 J/L for pump 1). Nominally pump 1: 305 W / 0.53 L/s = 575.5 J/L; pump 2:
+//!   456 W / 0.373 L/s = 1222.5 J/L, air likewise `air/r`; the best on-time is reported as
+//!   infinite;
 //! * rotary feeder: its speed follows the demand (`n = q/α_rot`), so it is not a control
 //!   choice; below its minimum speed it runs intermittently at the minimum speed, which has
 //!   the minimum speed's specific energy.
@@ -21,7 +30,7 @@
 //! Guarantees: pure functions of the parameters, never panic; a stage that cannot move
 //! material reports an infinite specific energy.
 
-use super::PumpCurve;
+use super::{PumpCurve, PumpModel};
 use crate::params::Params;
 
 /// Best specific energy of one stage (J/L), per energy form.
@@ -55,9 +64,9 @@ pub struct EnergyLimit {
     pub rotary_feeder: StageLimit,
     /// Belt conveyor speed (rpm) at which its best is reached.
     pub belt_conveyor_best_rpm: f64,
-    /// Vacuum pump 1 on-time of the best cycle (s).
+    /// Vacuum pump 1 on-time of the best cycle (s); infinite for the direct model.
     pub vacuum_pump_1_best_on_s: f64,
-    /// Vacuum pump 2 on-time of the best cycle (s).
+    /// Vacuum pump 2 on-time of the best cycle (s); infinite for the direct model.
     pub vacuum_pump_2_best_on_s: f64,
     /// Whether the totals count air.
     pub count_air: bool,
@@ -85,8 +94,20 @@ impl EnergyLimit {
 }
 
 /// The energy limit with its per-stage breakdown for a demand (L/s, after any demand
-/// factor), with or without instrument air.
+/// factor), with or without instrument air, for the container pumps (the nominal plant):
+/// [`energy_limit_for`] with [`PumpModel::Container`].
 pub fn energy_limit(params: &Params, demand_l_per_s: f64, count_air: bool) -> EnergyLimit {
+    energy_limit_for(params, PumpModel::Container, demand_l_per_s, count_air)
+}
+
+/// The energy limit with its per-stage breakdown for a demand (L/s, after any demand
+/// factor), with or without instrument air, for pumps of kind `pump_model`.
+pub fn energy_limit_for(
+    params: &Params,
+    pump_model: PumpModel,
+    demand_l_per_s: f64,
+    count_air: bool,
+) -> EnergyLimit {
     let p = params;
     let air = |nm3_per_h: f64| nm3_per_h / 3600.0 * p.air_j_per_nm3();
     let per_l = |j: f64, l: f64| if l > 0.0 { j / l } else { f64::INFINITY };
@@ -99,13 +120,23 @@ pub fn energy_limit(params: &Params, demand_l_per_s: f64, count_air: bool) -> En
             if b.1 < a.1 { b } else { a }
         });
 
-    let pump = |c: PumpCurve, power_w: f64, air_nm3_per_h: f64| {
-        let t = c.full_after_s();
-        let stage = StageLimit {
-            electrical_j_per_l: per_l(power_w * t, c.capacity_l),
-            air_j_per_l: per_l(air(air_nm3_per_h) * t, c.capacity_l),
-        };
-        (t, stage)
+    let pump = |c: PumpCurve, power_w: f64, air_nm3_per_h: f64| match pump_model {
+        PumpModel::Container => {
+            let t = c.full_after_s();
+            let stage = StageLimit {
+                electrical_j_per_l: per_l(power_w * t, c.capacity_l),
+                air_j_per_l: per_l(air(air_nm3_per_h) * t, c.capacity_l),
+            };
+            (t, stage)
+        }
+        PumpModel::Direct => {
+            let rate = c.flow_factor * c.average_flow_l_per_s;
+            let stage = StageLimit {
+                electrical_j_per_l: per_l(power_w, rate),
+                air_j_per_l: per_l(air(air_nm3_per_h), rate),
+            };
+            (f64::INFINITY, stage)
+        }
     };
     let (t1, pump_1) = pump(
         PumpCurve::vacuum_pump_1(p),

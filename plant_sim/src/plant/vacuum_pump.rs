@@ -29,10 +29,32 @@
 //! after `d + τ_f` with `V(τ_f) = C`, found by [`PumpCurve::full_after_s`] (bisection; never in
 //! the hot path).
 //!
+//! ## The direct model ([`PumpModel::Direct`])
+//!
+//! The lab's open model's kind of pump (selected by the scenario's `pump_model`): after the
+//! same evacuation time `d` it conveys at the constant rate `f·q̄` while on, straight into the
+//! buffer below, with no container and nothing discharged at switch-off
+//! ([`VacuumPump::step_direct`]); a cycle of on-time `T` moves `f·q̄·(T − d)` if the source
+//! holds enough. The container model's `T` (full time) and `s` play no part in it.
+//!
 //! Guarantees: with `0 ≤ s ≤ 1` the flow is non-negative and non-decreasing, so the transported
 //! volume over any step is non-negative; nothing here allocates or panics.
 
+use serde::Deserialize;
+
 use crate::params::Params;
+
+/// Which kind of vacuum pump the plant has (the scenario's `pump_model`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PumpModel {
+    /// Evacuation, then the rising curve into an internal container that the flap
+    /// discharges into the buffer below at switch-off (the module header; the default).
+    #[default]
+    Container,
+    /// Evacuation, then a constant rate `f·q̄` straight into the buffer below while on.
+    Direct,
+}
 
 /// The conveying curve of one vacuum pump, derived from its published figures.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,6 +69,8 @@ pub struct PumpCurve {
     pub capacity_l: f64,
     /// Flow factor f (1 = nominal).
     pub flow_factor: f64,
+    /// Average conveying rate q̄ (L/s), before the flow factor: the direct model's rate.
+    pub average_flow_l_per_s: f64,
 }
 
 impl PumpCurve {
@@ -65,6 +89,7 @@ impl PumpCurve {
             k2: 3.0 * (1.0 - start_ratio) * average_flow_l_per_s / (tc * tc),
             capacity_l: average_flow_l_per_s * tc,
             flow_factor,
+            average_flow_l_per_s,
         }
     }
 
@@ -106,6 +131,12 @@ impl PumpCurve {
     pub fn conveyed_l(&self, t: f64) -> f64 {
         let tau = (t - self.evacuation_s).max(0.0);
         self.flow_factor * tau * (self.k0 + self.k2 * tau * tau * (1.0 / 3.0))
+    }
+
+    /// The direct model's potential conveyed volume (L) from switch-on to on-time `t`,
+    /// ignoring the source: `f·q̄·max(t − d, 0)`.
+    pub fn direct_conveyed_l(&self, t: f64) -> f64 {
+        self.flow_factor * self.average_flow_l_per_s * (t - self.evacuation_s).max(0.0)
     }
 
     /// On-time (s) after which the container is full when the source never runs dry;
@@ -160,14 +191,7 @@ impl VacuumPump {
             *self = VacuumPump::default();
             return (0.0, discharged);
         }
-        if !self.on {
-            self.on = true;
-            self.on_steps = 0;
-        }
-        let t0 = self.on_steps as f64 * dt;
-        self.on_steps += 1;
-        let t1 = self.on_steps as f64 * dt;
-        self.on_time_s = t1;
+        let (t0, t1) = self.advance_on(dt);
         if self.full || t1 <= curve.evacuation_s {
             return (0.0, 0.0);
         }
@@ -182,6 +206,38 @@ impl VacuumPump {
         };
         self.content_l += moved;
         (moved, 0.0)
+    }
+
+    /// Advance one step of `dt` as a [`PumpModel::Direct`] pump commanded `on`.
+    ///
+    /// Returns the litres drawn from the source (at most `source_l`), for the caller to put
+    /// straight into the downstream buffer. Switched off, the pump resets and moves nothing.
+    #[inline]
+    pub fn step_direct(&mut self, curve: &PumpCurve, on: bool, dt: f64, source_l: f64) -> f64 {
+        if !on {
+            *self = VacuumPump::default();
+            return 0.0;
+        }
+        let (t0, t1) = self.advance_on(dt);
+        if t1 <= curve.evacuation_s {
+            return 0.0;
+        }
+        let potential = curve.direct_conveyed_l(t1) - curve.direct_conveyed_l(t0);
+        potential.min(source_l).max(0.0)
+    }
+
+    /// Count one more step on; returns the on-time at its start and end (s).
+    #[inline]
+    fn advance_on(&mut self, dt: f64) -> (f64, f64) {
+        if !self.on {
+            self.on = true;
+            self.on_steps = 0;
+        }
+        let t0 = self.on_steps as f64 * dt;
+        self.on_steps += 1;
+        let t1 = self.on_steps as f64 * dt;
+        self.on_time_s = t1;
+        (t0, t1)
     }
 }
 
