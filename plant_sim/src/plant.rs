@@ -285,6 +285,32 @@ fn fill(content: &mut f64, amount: f64, cap: f64, spilled: &mut f64) {
     }
 }
 
+/// One step of a vacuum pump commanded on, drawing from `source`: a container pump fills
+/// its container; a direct pump puts what it draws into `below` = (content, capacity,
+/// spill counter), the excess spilling.
+#[inline]
+fn convey(
+    model: PumpModel,
+    pump: &mut VacuumPump,
+    curve: &PumpCurve,
+    dt: f64,
+    source: &mut f64,
+    below: (&mut f64, f64, &mut f64),
+) {
+    match model {
+        PumpModel::Container => {
+            let (moved, _) = pump.step(curve, true, dt, *source);
+            *source -= moved;
+        }
+        PumpModel::Direct => {
+            let moved = pump.step_direct(curve, true, dt, *source);
+            *source -= moved;
+            let (content, cap, spilled) = below;
+            fill(content, moved, cap, spilled);
+        }
+    }
+}
+
 /// Standard normal deviate (Box–Muller) from two uniform draws.
 fn gaussian(rng: &mut Xoshiro256PlusPlus) -> f64 {
     // 53-bit uniforms in (0, 1] and [0, 1).
@@ -638,26 +664,18 @@ impl Plant {
         // Vacuum pump 2 conveying: mini hopper 2 -> its container, or straight into dosing
         // buffer 3 for the direct model (eq. 29–30).
         if c.vacuum_pump_2_on {
-            match self.pump_model {
-                PumpModel::Container => {
-                    let (moved, _) =
-                        self.pump_2
-                            .step(&self.curve_2, true, dt, self.mini_hopper_2_l);
-                    self.mini_hopper_2_l -= moved;
-                }
-                PumpModel::Direct => {
-                    let moved =
-                        self.pump_2
-                            .step_direct(&self.curve_2, true, dt, self.mini_hopper_2_l);
-                    self.mini_hopper_2_l -= moved;
-                    fill(
-                        &mut self.buffer_3_l,
-                        moved,
-                        p.buffer_3_capacity_l,
-                        &mut self.meters.spilled_l.buffer_3,
-                    );
-                }
-            }
+            convey(
+                self.pump_model,
+                &mut self.pump_2,
+                &self.curve_2,
+                dt,
+                &mut self.mini_hopper_2_l,
+                (
+                    &mut self.buffer_3_l,
+                    p.buffer_3_capacity_l,
+                    &mut self.meters.spilled_l.buffer_3,
+                ),
+            );
             power.vacuum_pump_2 = p.vacuum_pump_2_power_w;
             air_nm3_per_h.vacuum_pump_2 = p.vacuum_pump_2_air_nm3_per_h;
         }
@@ -680,26 +698,18 @@ impl Plant {
         // Vacuum pump 1 conveying: mini hopper 1 -> its container, or straight into buffer 2
         // for the direct model (eq. 27–28).
         if c.vacuum_pump_1_on {
-            match self.pump_model {
-                PumpModel::Container => {
-                    let (moved, _) =
-                        self.pump_1
-                            .step(&self.curve_1, true, dt, self.mini_hopper_1_l);
-                    self.mini_hopper_1_l -= moved;
-                }
-                PumpModel::Direct => {
-                    let moved =
-                        self.pump_1
-                            .step_direct(&self.curve_1, true, dt, self.mini_hopper_1_l);
-                    self.mini_hopper_1_l -= moved;
-                    fill(
-                        &mut self.buffer_2_l,
-                        moved,
-                        p.buffer_2_capacity_l,
-                        &mut self.meters.spilled_l.buffer_2,
-                    );
-                }
-            }
+            convey(
+                self.pump_model,
+                &mut self.pump_1,
+                &self.curve_1,
+                dt,
+                &mut self.mini_hopper_1_l,
+                (
+                    &mut self.buffer_2_l,
+                    p.buffer_2_capacity_l,
+                    &mut self.meters.spilled_l.buffer_2,
+                ),
+            );
             power.vacuum_pump_1 = p.vacuum_pump_1_power_w;
             air_nm3_per_h.vacuum_pump_1 = p.vacuum_pump_1_air_nm3_per_h;
         }
