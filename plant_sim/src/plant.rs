@@ -165,7 +165,7 @@ impl Meters {
 pub struct Inventory {
     /// In the five storage elements.
     pub stored_l: f64,
-    /// In the vacuum pumps' internal containers.
+    /// In the vacuum pumps' internal containers (0 for the direct model).
     pub in_pumps_l: f64,
     /// Buffer 1.
     pub buffer_1_l: f64,

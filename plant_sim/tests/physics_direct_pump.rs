@@ -94,9 +94,12 @@ fn a_cycle_conveys_rate_times_on_time_after_evacuation() {
     }
 }
 
-#[test]
-fn nothing_is_discharged_at_switch_off_and_flow_is_immediate() {
-    let s = quiet(0.01, [0.0, 100.0, 0.0, 0.0, 0.0], [1.0, 1.0]);
+/// A plant of `pump_model` with a full mini hopper 1 after vacuum pump 1 ran 2 s.
+fn pump_1_on_for_2_s(pump_model: PumpModel) -> Plant {
+    let s = Scenario {
+        pump_model,
+        ..quiet(0.01, [0.0, 100.0, 0.0, 0.0, 0.0], [1.0, 1.0])
+    };
     let mut plant = Plant::new(&s);
     plant.set_commands(Commands {
         vacuum_pump_1_on: true,
@@ -105,6 +108,12 @@ fn nothing_is_discharged_at_switch_off_and_flow_is_immediate() {
     for _ in 0..200 {
         plant.step();
     }
+    plant
+}
+
+#[test]
+fn nothing_is_discharged_at_switch_off_and_flow_is_immediate() {
+    let mut plant = pump_1_on_for_2_s(PumpModel::Direct);
     // While on, the buffer below already holds what was conveyed.
     let on = plant.inventory().buffer_2_l;
     assert!(close(on, 0.53 * (2.0 - 0.567)), "{on}");
@@ -162,18 +171,7 @@ fn the_container_model_is_still_the_default() {
     assert_eq!(direct.pump_model, PumpModel::Direct);
     assert_eq!(Plant::new(&direct).pump_model(), PumpModel::Direct);
     // A container-model cycle of 2 s holds its litres in the pump until switch-off.
-    let s = Scenario {
-        pump_model: PumpModel::Container,
-        ..quiet(0.01, [0.0, 100.0, 0.0, 0.0, 0.0], [1.0, 1.0])
-    };
-    let mut plant = Plant::new(&s);
-    plant.set_commands(Commands {
-        vacuum_pump_1_on: true,
-        ..Commands::default()
-    });
-    for _ in 0..200 {
-        plant.step();
-    }
+    let plant = pump_1_on_for_2_s(PumpModel::Container);
     assert_eq!(plant.inventory().buffer_2_l, 0.0);
     assert!(plant.inventory().in_pumps_l > 0.0);
 }

@@ -172,7 +172,7 @@ pub struct VacuumPump {
     /// Time since switch-on (s): `on_steps × dt`, computed from the count so that on-times
     /// aligned to different step sizes agree exactly.
     pub on_time_s: f64,
-    /// Material in the internal container (L).
+    /// Material in the internal container (L); always 0 for the direct model.
     pub content_l: f64,
     /// The container is full: no flow until the next discharge.
     pub full: bool,
