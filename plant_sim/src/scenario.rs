@@ -157,7 +157,9 @@ pub struct Scenario {
     pub count_air: bool,
     /// Actuator faults (none by default).
     pub faults: Faults,
-    /// The kind of both vacuum pumps ([`PumpModel::Container`] by default).
+    /// The kind of both vacuum pumps ([`PumpModel::Container`] by default); fixed for the
+    /// run (a `[[change]]` cannot switch it). Energy limits of a scenario must use it:
+    /// [`crate::plant::energy_limit_for`].
     pub pump_model: PumpModel,
 }
 
