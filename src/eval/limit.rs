@@ -1,12 +1,13 @@
 //! The plant's energy limit at a time of a scenario, and the part of it a controller can
 //! reach within its priming setpoint ranges.
 //!
-//! The limit itself is the simulator's ([`plant_sim::plant::energy_limit`]: each stage at
-//! its best specific energy, summed as eq. 34 sums the stages' energies); here it is only
-//! evaluated at the right plant and demand. Evaluation only: no controller is told it.
+//! The limit itself is the simulator's ([`plant_sim::plant::energy_limit_for`]: each stage at
+//! its best specific energy, summed as eq. 34 sums the stages' energies, for the scenario's
+//! kind of vacuum pump); here it is only evaluated at the right plant, pump model and demand.
+//! Evaluation only: no controller is told it.
 
 use plant_sim::params::Params;
-use plant_sim::plant::{EnergyLimit, PumpCurve, energy_limit};
+use plant_sim::plant::{EnergyLimit, PumpCurve, PumpModel, energy_limit_for};
 use plant_sim::scenario::Scenario;
 
 /// A plant and its demand at one time of a scenario.
@@ -16,6 +17,8 @@ pub struct OperatingPoint {
     pub params: Params,
     /// The demand on the rotary feeder then, demand factor applied (L/s).
     pub demand_l_per_s: f64,
+    /// The scenario's kind of vacuum pump (fixed for a run).
+    pub pump_model: PumpModel,
 }
 
 impl OperatingPoint {
@@ -24,6 +27,7 @@ impl OperatingPoint {
         OperatingPoint {
             params: s.params,
             demand_l_per_s: s.demand.at(0.0) * s.params.demand_factor,
+            pump_model: s.pump_model,
         }
     }
 
@@ -38,12 +42,18 @@ impl OperatingPoint {
         OperatingPoint {
             params,
             demand_l_per_s: s.demand.at(t) * params.demand_factor,
+            pump_model: s.pump_model,
         }
     }
 
     /// The energy limit here, with or without instrument air.
     pub fn limit(&self, count_air: bool) -> EnergyLimit {
-        energy_limit(&self.params, self.demand_l_per_s, count_air)
+        energy_limit_for(
+            &self.params,
+            self.pump_model,
+            self.demand_l_per_s,
+            count_air,
+        )
     }
 
     /// Energy per episode of `episode_s` at `j_per_l` and this demand (kJ).
@@ -51,9 +61,16 @@ impl OperatingPoint {
         j_per_l * self.demand_l_per_s * episode_s / 1000.0
     }
 
-    /// [`attainable_limit_j_per_l`] here.
+    /// [`attainable_limit_j_per_l`] here. For constant-rate ([`PumpModel::Direct`]) pumps the
+    /// limit already takes the longest cycle, which no priming range reaches: it is returned
+    /// as it is (a bound no controller attains, not a figure one can).
     pub fn attainable_j_per_l(&self, count_air: bool, max_on_s: [f64; 2]) -> f64 {
-        attainable_limit_j_per_l(&self.params, self.demand_l_per_s, count_air, max_on_s)
+        match self.pump_model {
+            PumpModel::Container => {
+                attainable_limit_j_per_l(&self.params, self.demand_l_per_s, count_air, max_on_s)
+            }
+            PumpModel::Direct => self.limit(count_air).total_j_per_l(),
+        }
     }
 }
 
@@ -61,14 +78,14 @@ impl OperatingPoint {
 /// setpoint's range (`max_on_s`: pump 1, pump 2): when a pump conveys slower than nominal its
 /// container is full only after the longest priming time a controller may set, and the
 /// plant's limit (full cycles) cannot be reached by any controller. Equal to the limit when
-/// every full cycle fits in its range.
+/// every full cycle fits in its range. Container pumps ([`PumpModel::Container`]) only.
 pub fn attainable_limit_j_per_l(
     p: &Params,
     demand_l_per_s: f64,
     count_air: bool,
     max_on_s: [f64; 2],
 ) -> f64 {
-    let limit = energy_limit(p, demand_l_per_s, count_air);
+    let limit = energy_limit_for(p, PumpModel::Container, demand_l_per_s, count_air);
     let curves = [PumpCurve::vacuum_pump_1(p), PumpCurve::vacuum_pump_2(p)];
     let stages = [limit.vacuum_pump_1, limit.vacuum_pump_2];
     let mut total = limit.total_j_per_l();
@@ -144,6 +161,7 @@ mod tests {
             let p = OperatingPoint {
                 params: Scenario::nominal().params,
                 demand_l_per_s: demand,
+                pump_model: PumpModel::Container,
             };
             let got = p.kj_per_episode(j_per_l, episode_s);
             assert!(close(got, kj), "{j_per_l} J/L {demand} L/s: {got} vs {kj}");
@@ -174,6 +192,31 @@ mod tests {
             p.attainable_j_per_l(s.count_air, [0.0, full[1]]),
             f64::INFINITY,
             "a range that conveys nothing"
+        );
+    }
+
+    #[test]
+    fn a_direct_pump_scenario_is_valued_at_its_own_limit() {
+        let mut s = Scenario::nominal();
+        s.pump_model = PumpModel::Direct;
+        let p = OperatingPoint::initial(&s);
+        let direct = plant_sim::plant::energy_limit_for(
+            &s.params,
+            PumpModel::Direct,
+            p.demand_l_per_s,
+            s.count_air,
+        );
+        let container =
+            plant_sim::plant::energy_limit_j_per_l(&s.params, p.demand_l_per_s, s.count_air);
+        assert_eq!(p.limit(s.count_air).total_j_per_l(), direct.total_j_per_l());
+        // 3894.5 J/L against 4179.6 J/L for container pumps (README, the simulator).
+        assert!(
+            close(direct.total_j_per_l(), 3894.5) || (direct.total_j_per_l() - 3894.5).abs() < 0.1
+        );
+        assert!(direct.total_j_per_l() < container);
+        assert_eq!(
+            p.attainable_j_per_l(s.count_air, [15.0, 15.0]),
+            direct.total_j_per_l()
         );
     }
 }

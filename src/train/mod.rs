@@ -15,7 +15,7 @@
 //! # What is measured, and how (the numbers README reports)
 //! - Energy: the device's total counted energy — every actuator including the rotary feeder,
 //!   electrical plus instrument air as the scenario counts it (eq. 31–34) — because the energy
-//!   limit ([`plant_sim::plant::energy_limit`]) is defined over the same stages. The supply
+//!   limit ([`plant_sim::plant::energy_limit_for`]) is defined over the same stages. The supply
 //!   stations' energy (what the controllers decide) is reported beside it.
 //! - Inventory: every energy per litre here is inventory-corrected ([`crate::eval`]): each
 //!   episode's energy plus the stock drawn down over it, the stock being the simulator's
