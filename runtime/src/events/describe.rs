@@ -219,6 +219,14 @@ impl Describer {
                     disagreement.describe()
                 ),
             ),
+            Event::CounterImplausible { scan, fault } => (
+                Severity::Error,
+                format!(
+                    "at scan {scan} ({:.2} s plant time): {}; its readings are refused, their periods not good",
+                    fault.at_s,
+                    fault.describe(&self.map)
+                ),
+            ),
             Event::SafeState { state, request } => {
                 if state.is_confirmed() {
                     (

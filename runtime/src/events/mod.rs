@@ -5,7 +5,8 @@
 //! connection attempt, the link restored, requests the device refuses, the device's
 //! watchdog tripped or cleared, the first trip of each interlock, the device's plant clock
 //! diverging from the steps it confirmed, each discrepancy alarm (an actuator whose feedback
-//! disagrees with its command), the final safe-state write. So the scan's [`Monitor`]
+//! disagrees with its command), the first implausible reading of each counter (with the
+//! word-order hint), the final safe-state write. So the scan's [`Monitor`]
 //! compares each scan with the one before and, on a change,
 //! pushes a small `Copy` [`Event`] into a bounded queue made up front ([`channel`]: a std
 //! `sync_channel`, whose buffer is allocated when it is created; [`EventSender::send`] is a
@@ -31,6 +32,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError
 use std::time::Duration;
 
 use crate::control::{Actuator, Disagreement, InterlockId};
+use crate::process::CounterImplausible;
 use crate::report::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportError};
 
@@ -152,6 +154,14 @@ pub enum Event {
         actuator: Actuator,
         /// How it disagrees.
         disagreement: Disagreement,
+    },
+    /// A counter's first implausible reading of the run
+    /// ([`crate::process::CounterCheck`]): refused, its periods not good.
+    CounterImplausible {
+        /// Scan index.
+        scan: u64,
+        /// The refused reading.
+        fault: CounterImplausible,
     },
     /// The safe state written when the loop ended.
     SafeState {

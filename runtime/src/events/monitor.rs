@@ -5,6 +5,7 @@
 use std::sync::Arc;
 
 use crate::control::{Actuator, Discrepancies, DiscrepancyAlarms, InterlockId, InterlockTrips};
+use crate::process::CounterImplausible;
 use crate::report::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportCounters};
 
@@ -193,6 +194,11 @@ impl Monitor {
     /// The safe state written at the end of the run.
     pub fn safe_state(&mut self, state: SafeState, request: Option<RequestFailure>) {
         self.sender.send(Event::SafeState { state, request });
+    }
+
+    /// Queue a counter's first implausible reading (the check reports each counter once).
+    pub fn counter_implausible(&mut self, scan: u64, fault: CounterImplausible) {
+        self.sender.send(Event::CounterImplausible { scan, fault });
     }
 
     /// Queue the device's plant clock diverging (`fatal`: past the bound).

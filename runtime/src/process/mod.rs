@@ -53,7 +53,7 @@ use crate::image::Image;
 use crate::io_map::{Access, IoMap, Kind, Required};
 pub use bind::BindError;
 use bind::{Input, find, input, need, read};
-pub use plausible::{CounterCheck, CounterFault};
+pub use plausible::{CounterCheck, CounterFault, CounterImplausible};
 pub use signal::{BitOutput, Class, Counter, NumberOutput, Signal, SignalKind, SignalSpec};
 
 // The description. Each signal: `field: kind [= "io_map name"], class [else value];` — the

@@ -14,7 +14,8 @@
 //!
 //! Guarantees: [`CounterCheck::check`] allocates nothing, logs nothing and never panics; the
 //! faults are recorded as plain numbers and turned into text only when asked
-//! ([`CounterCheck::faults`], after the run).
+//! ([`CounterCheck::faults`], after the run). The first refusal of each counter is also handed
+//! to the caller as it happens ([`CounterImplausible`], a `Copy` record for the run's events).
 
 use std::fmt;
 
@@ -22,7 +23,7 @@ use serde::Serialize;
 
 use super::{Counter, SIGNALS, SignalKind};
 use crate::image::{Image, Quality};
-use crate::io_map::{IoMap, SignalId, WordOrder};
+use crate::io_map::{IoMap, Signal, SignalId, WordOrder};
 
 /// One checked counter.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,17 +39,75 @@ struct Watched {
     /// The last reading: raw counts and plant time (s).
     last: Option<(u32, f64)>,
     refused: u64,
-    first: Option<FirstFault>,
+    first: Option<CounterImplausible>,
 }
 
-/// The first refused reading of a counter.
+/// The first refused reading of a counter, as [`CounterCheck::check`] finds it: plain
+/// numbers, no text (the signal's unit and resolution are in the map).
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct FirstFault {
-    at_s: f64,
+pub struct CounterImplausible {
+    /// The signal's io_map name.
+    pub signal: &'static str,
+    /// Plant time of the reading (s).
+    pub at_s: f64,
+    /// The increase it showed (engineering units).
+    pub increase: f64,
+    /// Over this much plant time (s).
+    pub over_s: f64,
+    /// The signal's `max_rate` (unit per second).
+    pub max_rate: f64,
+    /// The word order under which the reading would have been plausible, and the increase
+    /// it would then have shown.
+    pub swapped: Option<(WordOrder, f64)>,
+}
+
+impl CounterImplausible {
+    /// The rise and, when the other word order would have been plausible, the hint to check
+    /// it — the text the run's message and its event share, with the unit and resolution of
+    /// the signal in `map` (none when `map` lacks it). Allocates.
+    pub fn describe(&self, map: &IoMap) -> String {
+        let signal = map.signal(self.signal).and_then(|id| map.get(id));
+        let unit = signal.map_or("", |s| s.unit.as_str());
+        let decimals = signal.map_or(3, message_decimals);
+        let mut text = rise_text(
+            self.signal,
+            self.increase,
+            unit,
+            self.over_s,
+            self.max_rate,
+            decimals,
+        );
+        if let Some((order, swapped)) = self.swapped {
+            text.push_str(&word_order_hint(order.name(), swapped, unit, decimals));
+        }
+        text
+    }
+}
+
+/// Decimal places of a counter's numbers in the messages: its resolution.
+fn message_decimals(s: &Signal) -> usize {
+    s.decimals().unwrap_or(3)
+}
+
+/// The refused rise of a counter.
+fn rise_text(
+    signal: &str,
     increase: f64,
+    unit: &str,
     over_s: f64,
-    /// The increase had the words been in the other order, when that one is plausible.
-    swapped: Option<f64>,
+    max_rate: f64,
+    d: usize,
+) -> String {
+    format!(
+        "signal \"{signal}\": implausible counter: rose {increase:.d$} {unit} in {over_s:.3} s (max_rate {max_rate} {unit}/s)"
+    )
+}
+
+/// The hint that the other word order would have been plausible.
+fn word_order_hint(order: &str, swapped: f64, unit: &str, d: usize) -> String {
+    format!(
+        "; with word_order = \"{order}\" it would have risen {swapped:.d$} {unit}: check the map's word_order"
+    )
 }
 
 /// The plausibility check of the mapped counters that have a `max_rate`. Built once per run.
@@ -72,7 +131,7 @@ impl CounterCheck {
                     name: spec.name,
                     unit: s.unit.clone(),
                     scale: s.scale,
-                    decimals: s.decimals().unwrap_or(3),
+                    decimals: message_decimals(s),
                     max_rate: s.max_rate?,
                     word_order: (s.data_type.width() == 2).then_some(s.word_order),
                     last: None,
@@ -86,8 +145,14 @@ impl CounterCheck {
 
     /// Check this scan's readings in `image` at plant time `now_s`; mark each implausible one
     /// Bad (decoding then makes the counter group, the scan's inputs and the decision period
-    /// not good). No allocation, no panic.
-    pub fn check(&mut self, image: &mut Image, now_s: f64) {
+    /// not good). `first` is called with each counter's first refusal of the run (at most
+    /// once per counter). No allocation, no panic.
+    pub fn check(
+        &mut self,
+        image: &mut Image,
+        now_s: f64,
+        mut first: impl FnMut(CounterImplausible),
+    ) {
         for w in &mut self.watched {
             let Some(tag) = image.tag(w.id).filter(|t| t.quality == Quality::Good) else {
                 continue;
@@ -119,14 +184,24 @@ impl CounterCheck {
                 // The other word order: the two 16-bit halves exchanged (a rotation by 16).
                 let swapped = w
                     .word_order
-                    .map(|_| increase(raw.rotate_left(16), before.rotate_left(16)))
-                    .filter(|&s| s <= bound);
-                w.first = Some(FirstFault {
+                    .map(|o| {
+                        let other = match o {
+                            WordOrder::Big => WordOrder::Little,
+                            WordOrder::Little => WordOrder::Big,
+                        };
+                        (other, increase(raw.rotate_left(16), before.rotate_left(16)))
+                    })
+                    .filter(|&(_, s)| s <= bound);
+                let fault = CounterImplausible {
+                    signal: w.name,
                     at_s: now_s,
                     increase: rise,
                     over_s,
+                    max_rate: w.max_rate,
                     swapped,
-                });
+                };
+                w.first = Some(fault);
+                first(fault);
             }
         }
     }
@@ -147,11 +222,8 @@ impl CounterCheck {
                     first_at_s: first.at_s,
                     first_increase: first.increase,
                     first_over_s: first.over_s,
-                    suggested_word_order: first.swapped.and(w.word_order).map(|o| match o {
-                        WordOrder::Big => WordOrder::Little.name(),
-                        WordOrder::Little => WordOrder::Big.name(),
-                    }),
-                    swapped_increase: first.swapped,
+                    suggested_word_order: first.swapped.map(|(o, _)| o.name()),
+                    swapped_increase: first.swapped.map(|(_, s)| s),
                 })
             })
             .collect()
@@ -190,21 +262,19 @@ impl fmt::Display for CounterFault {
         let d = self.decimals;
         write!(
             f,
-            "signal \"{}\": implausible counter: rose {:.d$} {} in {:.3} s (max_rate {} {}/s); {} reading(s) refused, their periods not good",
-            self.signal,
-            self.first_increase,
-            self.unit,
-            self.first_over_s,
-            self.max_rate,
-            self.unit,
+            "{}; {} reading(s) refused, their periods not good",
+            rise_text(
+                self.signal,
+                self.first_increase,
+                &self.unit,
+                self.first_over_s,
+                self.max_rate,
+                d
+            ),
             self.refused_readings
         )?;
         if let (Some(order), Some(swapped)) = (self.suggested_word_order, self.swapped_increase) {
-            write!(
-                f,
-                "; with word_order = \"{order}\" it would have risen {swapped:.d$} {}: check the map's word_order",
-                self.unit
-            )?;
+            f.write_str(&word_order_hint(order, swapped, &self.unit, d))?;
         }
         Ok(())
     }

@@ -34,7 +34,8 @@
 //!
 //! Events: with a [`crate::events::Monitor`] attached ([`Scanner::attach_monitor`]) each
 //! scan compares its link, failed requests, the device's watchdog and the interlocks' trips
-//! with the scan before and queues a `Copy` event on a change (no allocation, no logging);
+//! with the scan before and queues a `Copy` event on a change, and each counter's first
+//! implausible reading (no allocation, no logging);
 //! the report counts good scans, scans with a failed request and the failures by kind.
 //!
 //! End of a run: every output is commanded off and written once; whether the device
@@ -326,7 +327,12 @@ impl<C: Controller> Scanner<C> {
         failure = failure.or(failed(Phase::Read, read.first_failed, read.first_error));
         let t_read = timing::now_ns();
         // 3. refuse implausible counters, decode, 4.–5. control program and interlocks.
-        self.counter_check.check(&mut self.image, now_s);
+        let (scan, monitor) = (self.counters.scans, &mut self.monitor);
+        self.counter_check.check(&mut self.image, now_s, |fault| {
+            if let Some(m) = monitor {
+                m.counter_implausible(scan, fault);
+            }
+        });
         let mut inputs = self.binding.decode(&self.image);
         if comm_lost {
             inputs.distrust();
