@@ -58,7 +58,15 @@ fn bad_bit_values_are_refused_with_file_line_key() {
     let cases: &[(&str, &str)] = &[
         (
             "table = \"input_register\"\naddress = 0\ntype = \"bool\"\nbit = 16",
-            r#"bits.toml:12: signal "s": key "bit": 16 is outside 0..=15"#,
+            r#"bits.toml:12: signal "s": key "bit": 16 is outside 0..=15: a register has 16 bits; bit 16 of a 32-bit double word at address 0 is `bit = 0` of one of its registers: at address 0 when the high word comes first (word_order = "big"), at address 1 when the low word comes first ("little")"#,
+        ),
+        (
+            "table = \"input_register\"\naddress = 1024\ntype = \"bool\"\nbit = 31",
+            r#"bits.toml:12: signal "s": key "bit": 31 is outside 0..=15: a register has 16 bits; bit 31 of a 32-bit double word at address 1024 is `bit = 15` of one of its registers: at address 1024 when the high word comes first (word_order = "big"), at address 1025 when the low word comes first ("little")"#,
+        ),
+        (
+            "table = \"input_register\"\naddress = 0\ntype = \"bool\"\nbit = 32",
+            r#"bits.toml:12: signal "s": key "bit": 32 is outside 0..=15"#,
         ),
         (
             "table = \"input_register\"\naddress = 0\ntype = \"bool\"\nbit = -1",

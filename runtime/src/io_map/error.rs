@@ -126,6 +126,20 @@ pub enum MapErrorKind {
         "applies to type bool in a register table (input_register or holding_register) only, not {0}"
     )]
     BitNotApplicable(String),
+    /// `bit` past a register's bits, within a 32-bit double word's.
+    #[error(
+        "{bit} is outside 0..={max}: a register has 16 bits; bit {bit} of a 32-bit double word at address {address} is `bit = {low}` of one of its registers: at address {address} when the high word comes first (word_order = \"big\"), at address {next} when the low word comes first (\"little\")",
+        low = bit - max - 1,
+        next = u32::from(*address) + 1
+    )]
+    BitOfDoubleWord {
+        /// The bit given (16..=31).
+        bit: i64,
+        /// The signal's address.
+        address: u16,
+        /// The register's highest bit.
+        max: i64,
+    },
     /// `bit` on an output.
     #[error(
         "a bit of a register can only be read (writing one bit would rewrite the whole register); access must be \"read\""

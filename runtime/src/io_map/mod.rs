@@ -52,6 +52,8 @@
 //! - `bit` (0..=[`MAX_BIT`]): a `bool` that is one bit of a register (0 = least significant),
 //!   as PLCs pack status words; read access only. The register is read once however many of
 //!   its bits are mapped; two signals on one bit overlap, distinct bits of a register do not.
+//!   16..=31 (a bit of a 32-bit double word) is refused naming the register and bit to map
+//!   instead for either word order.
 //!
 //! Engineering value = raw × scale + offset. `bool` signals live in the bit tables (coils,
 //! discrete inputs), or in a register table with `bit`, and take no scale, offset, min or max;

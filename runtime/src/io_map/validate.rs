@@ -446,7 +446,18 @@ impl<'a> Validator<'a> {
             if access == Some(Access::Write) {
                 return Err(MapErrorKind::BitOnOutput);
             }
-            ranged::<u8>(n, 0..=i64::from(MAX_BIT)).map(Some)
+            // A register has 16 bits (spec 4.3); a double word's upper bits are in one of
+            // its two registers, which the map must name.
+            let register_bits = 0..=i64::from(MAX_BIT);
+            let double_word_bits = i64::from(MAX_BIT) + 1..=2 * i64::from(MAX_BIT) + 1;
+            match (double_word_bits.contains(&n), address) {
+                (true, Some(address)) => Err(MapErrorKind::BitOfDoubleWord {
+                    bit: n,
+                    address,
+                    max: i64::from(MAX_BIT),
+                }),
+                _ => ranged::<u8>(n, register_bits).map(Some),
+            }
         });
 
         let (
