@@ -22,8 +22,8 @@
 //! scans are [`RunReport::unconfirmed_steps`]). Deterministic, and independent of the wall
 //! clock. The run's length (`duration_s`) counts scans, so a device that refuses steps
 //! cannot keep a run going. In a stepping run the device's `plant_time` register, when
-//! mapped, is compared with that plant time ([`PlantClockCheck`]); a divergence past its bound ends the
-//! run ([`RunReport::plant_clock_fault`]).
+//! mapped, is compared with that plant time ([`PlantClockCheck`]); a divergence past its
+//! bound ends the run ([`RunReport::plant_clock_fault`]).
 //!
 //! Comm loss: a failed read marks the tags Stale, then CommLost (see [`crate::image`]), and
 //! the scan distrusts every input ([`crate::process::ProcessInputs::distrust`]); the interlocks then force
