@@ -486,6 +486,12 @@ fn lockstep_phase(
     }
     let report = scanner.report(&transport, RtReport::default());
     bar.finish();
+    for why in report.problems().iter().map(ToString::to_string) {
+        eprintln!("{name}: WARNING: {why}");
+    }
+    for fault in &report.counter_faults {
+        eprintln!("{name}: WARNING: {fault}");
+    }
     drop(sim);
     let unseen_kj = Stock::pump_containers_full(&plant).embodied_kj(&values);
     let records = &report.episode_records;

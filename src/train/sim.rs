@@ -108,6 +108,13 @@ pub fn run_on<C: Controller, T: Transport>(
     scanner
         .write_safe_state(transport, runtime::timing::now_ns())
         .context("the device did not confirm the safe state at the end of the run")?;
+    // What makes `ecoscan run` fail makes a training run fail: its figures cannot be right.
+    let report = scanner.report(transport, runtime::timing::RtReport::default());
+    let mut why: Vec<String> = report.problems().iter().map(ToString::to_string).collect();
+    why.extend(report.counter_faults.iter().map(ToString::to_string));
+    if !why.is_empty() {
+        anyhow::bail!("the run's figures cannot be trusted: {}", why.join("; "));
+    }
     Ok(RunRows {
         stock_start,
         episodes: rows,
