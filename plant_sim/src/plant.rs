@@ -146,6 +146,9 @@ pub struct Meters {
     pub supplied_l: f64,
     /// Spilled volume per storage element (L).
     pub spilled_l: SpillValues,
+    /// Litres vacuum pump 1 and 2 drew from their source mini hoppers (L): what the pump
+    /// cycles moved, whatever the pump model (a truth for evaluation, no device register).
+    pub pumped_l: [f64; 2],
 }
 
 impl Meters {
@@ -287,7 +290,7 @@ fn fill(content: &mut f64, amount: f64, cap: f64, spilled: &mut f64) {
 
 /// One step of a vacuum pump commanded on, drawing from `source`: a container pump fills
 /// its container; a direct pump puts what it draws into `below` = (content, capacity,
-/// spill counter), the excess spilling.
+/// spill counter), the excess spilling. What it drew is added to `pumped`.
 #[inline]
 fn convey(
     model: PumpModel,
@@ -296,19 +299,19 @@ fn convey(
     dt: f64,
     source: &mut f64,
     below: (&mut f64, f64, &mut f64),
+    pumped: &mut f64,
 ) {
-    match model {
-        PumpModel::Container => {
-            let (moved, _) = pump.step(curve, true, dt, *source);
-            *source -= moved;
-        }
+    let moved = match model {
+        PumpModel::Container => pump.step(curve, true, dt, *source).0,
         PumpModel::Direct => {
             let moved = pump.step_direct(curve, true, dt, *source);
-            *source -= moved;
             let (content, cap, spilled) = below;
             fill(content, moved, cap, spilled);
+            moved
         }
-    }
+    };
+    *source -= moved;
+    *pumped += moved;
 }
 
 /// Standard normal deviate (Box–Muller) from two uniform draws.
@@ -675,6 +678,7 @@ impl Plant {
                     p.buffer_3_capacity_l,
                     &mut self.meters.spilled_l.buffer_3,
                 ),
+                &mut self.meters.pumped_l[1],
             );
             power.vacuum_pump_2 = p.vacuum_pump_2_power_w;
             air_nm3_per_h.vacuum_pump_2 = p.vacuum_pump_2_air_nm3_per_h;
@@ -709,6 +713,7 @@ impl Plant {
                     p.buffer_2_capacity_l,
                     &mut self.meters.spilled_l.buffer_2,
                 ),
+                &mut self.meters.pumped_l[0],
             );
             power.vacuum_pump_1 = p.vacuum_pump_1_power_w;
             air_nm3_per_h.vacuum_pump_1 = p.vacuum_pump_1_air_nm3_per_h;

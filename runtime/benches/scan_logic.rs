@@ -26,8 +26,8 @@ fn inputs(k: u32) -> ProcessInputs {
         buffer_3_full: Signal::good(phase > 0.9),
         mini_hopper_1_level_pct: Signal::good(100.0 * phase),
         mini_hopper_2_level_pct: Signal::good(100.0 * (1.0 - phase)),
-        buffer_1_level_pct: Signal::good(50.0),
-        buffer_2_level_pct: Signal::good(100.0 * phase),
+        buffer_1_level_pct: Signal::good(Some(50.0)),
+        buffer_2_level_pct: Signal::good(Some(100.0 * phase)),
         buffer_3_weight_kg: Signal::good(10.0 * phase),
         meters: Signal::good(MeterCounters {
             energy_total: counter(k.wrapping_mul(97)),

@@ -13,8 +13,8 @@ fn inputs(mh1: f64, mh2: f64, b2: (bool, bool), b3: (bool, bool)) -> ProcessInpu
         buffer_3_full: Signal::good(b3.1),
         mini_hopper_1_level_pct: Signal::good(mh1),
         mini_hopper_2_level_pct: Signal::good(mh2),
-        buffer_1_level_pct: Signal::good(50.0),
-        buffer_2_level_pct: Signal::good(50.0),
+        buffer_1_level_pct: Signal::good(Some(50.0)),
+        buffer_2_level_pct: Signal::good(Some(50.0)),
         buffer_3_weight_kg: Signal::good(3.0),
         ..ProcessInputs::good_default()
     }

@@ -14,8 +14,8 @@ fn agreeing(last: &Commands) -> ProcessInputs {
     ProcessInputs {
         mini_hopper_1_level_pct: Signal::good(50.0),
         mini_hopper_2_level_pct: Signal::good(50.0),
-        buffer_1_level_pct: Signal::good(50.0),
-        buffer_2_level_pct: Signal::good(50.0),
+        buffer_1_level_pct: Signal::good(Some(50.0)),
+        buffer_2_level_pct: Signal::good(Some(50.0)),
         buffer_3_weight_kg: Signal::good(3.0),
         belt_conveyor_running: Signal::good(Some(last.belt_conveyor_rpm > 0.0)),
         vacuum_pump_1_running: Signal::good(Some(last.vacuum_pump_1_on)),

@@ -10,8 +10,8 @@ fn calm() -> ProcessInputs {
     ProcessInputs {
         mini_hopper_1_level_pct: Signal::good(50.0),
         mini_hopper_2_level_pct: Signal::good(50.0),
-        buffer_1_level_pct: Signal::good(50.0),
-        buffer_2_level_pct: Signal::good(50.0),
+        buffer_1_level_pct: Signal::good(Some(50.0)),
+        buffer_2_level_pct: Signal::good(Some(50.0)),
         buffer_3_weight_kg: Signal::good(3.0), // 5 L of 17.42 L
         ..ProcessInputs::good_default()
     }

@@ -12,8 +12,8 @@ fn calm_inputs() -> ProcessInputs {
     ProcessInputs {
         mini_hopper_1_level_pct: pct(50.0),
         mini_hopper_2_level_pct: pct(50.0),
-        buffer_1_level_pct: pct(50.0),
-        buffer_2_level_pct: pct(50.0),
+        buffer_1_level_pct: Signal::good(Some(50.0)),
+        buffer_2_level_pct: Signal::good(Some(50.0)),
         // 5 L in the dosing buffer at 0.6 kg/L: 12.42 L of room.
         buffer_3_weight_kg: pct(3.0),
         ..ProcessInputs::good_default()

@@ -117,11 +117,17 @@ impl Controller for Recorder {
 }
 
 fn analog(inputs: &ProcessInputs, name: &str) -> runtime::control::Signal<f64> {
+    // An optional level is mapped here: it reads `Some`; `None` would be a decoding error,
+    // shown as NaN so that any comparison with a reading fails.
+    let mapped = |s: runtime::control::Signal<Option<f64>>| runtime::control::Signal {
+        value: s.value.unwrap_or(f64::NAN),
+        good: s.good,
+    };
     match name {
         "mini_hopper_1_level" => inputs.mini_hopper_1_level_pct,
         "mini_hopper_2_level" => inputs.mini_hopper_2_level_pct,
-        "buffer_1_level" => inputs.buffer_1_level_pct,
-        "buffer_2_level" => inputs.buffer_2_level_pct,
+        "buffer_1_level" => mapped(inputs.buffer_1_level_pct),
+        "buffer_2_level" => mapped(inputs.buffer_2_level_pct),
         _ => inputs.buffer_3_weight_kg,
     }
 }

@@ -20,8 +20,8 @@ fn inputs(k: u32) -> ProcessInputs {
         buffer_2_full: Signal::good(k.is_multiple_of(3)),
         mini_hopper_1_level_pct: Signal::good(level),
         mini_hopper_2_level_pct: Signal::good(100.0 - level),
-        buffer_1_level_pct: Signal::good(80.0),
-        buffer_2_level_pct: Signal::good(50.0),
+        buffer_1_level_pct: Signal::good(Some(80.0)),
+        buffer_2_level_pct: Signal::good(Some(50.0)),
         buffer_3_weight_kg: Signal::good(5.0),
         meters: Signal::good(MeterCounters {
             energy_belt_conveyor: c(250 * k, 0.1),

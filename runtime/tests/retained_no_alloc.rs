@@ -29,8 +29,8 @@ fn inputs(t: f64) -> ProcessInputs {
         buffer_3_full: Signal::good(wave(55.0, 0.0, 1.0) > 0.8),
         mini_hopper_1_level_pct: Signal::good(wave(7.0, 20.0, 80.0)),
         mini_hopper_2_level_pct: Signal::good(wave(11.0, 20.0, 80.0)),
-        buffer_1_level_pct: Signal::good(50.0),
-        buffer_2_level_pct: Signal::good(wave(13.0, 30.0, 70.0)),
+        buffer_1_level_pct: Signal::good(Some(50.0)),
+        buffer_2_level_pct: Signal::good(Some(wave(13.0, 30.0, 70.0))),
         buffer_3_weight_kg: Signal::good(wave(17.0, 2.0, 6.0)),
         meters: Signal::good(MeterCounters {
             energy_vacuum_pump_1: counter(3050.0),

@@ -114,7 +114,8 @@ impl std::error::Error for MissingSignal {}
 #[derive(Debug, Clone, Copy)]
 pub struct SensedStock {
     mini_hopper_1: SignalId,
-    buffer_2: SignalId,
+    /// Optional in a map: without it buffer 2's stock is not shown (counts as empty).
+    buffer_2: Option<SignalId>,
     mini_hopper_2: SignalId,
     buffer_3_weight: SignalId,
     plant: PlantConstants,
@@ -124,7 +125,8 @@ impl SensedStock {
     /// The signals of `map`; volumes and density from `plant`.
     ///
     /// # Errors
-    /// [`MissingSignal`] for the first level signal the map lacks.
+    /// [`MissingSignal`] for the first required level signal the map lacks (buffer 2's
+    /// continuous level is optional: without it buffer 2 counts as empty).
     pub fn resolve(map: &IoMap, plant: PlantConstants) -> Result<SensedStock, MissingSignal> {
         let id = |name: &'static str| {
             map.signal(name).ok_or_else(|| MissingSignal {
@@ -134,7 +136,7 @@ impl SensedStock {
         };
         Ok(SensedStock {
             mini_hopper_1: id("mini_hopper_1_level")?,
-            buffer_2: id("buffer_2_level")?,
+            buffer_2: map.signal("buffer_2_level"),
             mini_hopper_2: id("mini_hopper_2_level")?,
             buffer_3_weight: id("buffer_3_weight")?,
             plant,
@@ -149,7 +151,7 @@ impl SensedStock {
         let level = |id, full_l: f64| image.value(id).unwrap_or(0.0) / 100.0 * full_l;
         Stock {
             mini_hopper_1_l: level(self.mini_hopper_1, p.mini_hopper_volume_l),
-            buffer_2_l: level(self.buffer_2, p.buffer_volume_l),
+            buffer_2_l: self.buffer_2.map_or(0.0, |id| level(id, p.buffer_volume_l)),
             mini_hopper_2_l: level(self.mini_hopper_2, p.mini_hopper_volume_l),
             buffer_3_l: image.value(self.buffer_3_weight).unwrap_or(0.0) / p.bulk_density_kg_per_l,
         }

@@ -10,23 +10,37 @@
 //! | `mini_hopper_2_limit` | vibration conveyor | the same for mini hopper 2 |
 //! | `buffer_2_full` | vacuum pump 1 | buffer 2's full switch is on (no start; a running pump stops) |
 //! | `buffer_3_full` | vacuum pump 2 | dosing buffer 3's full switch is on |
-//! | `vacuum_pump_1_discharge_would_not_fit` | vacuum pump 1 | the container's content bound one scan ahead exceeds buffer 2's room |
+//! | `vacuum_pump_1_discharge_would_not_fit` | vacuum pump 1 | what it can still put into buffer 2, one scan ahead, exceeds buffer 2's room (below) |
 //! | `vacuum_pump_2_discharge_would_not_fit` | vacuum pump 2 | the same against dosing buffer 3's room |
 //! | `*_input_not_good` | that actuator | any input the actuator's interlocks depend on is not Good |
 //! | `*_discrepancy` | that actuator, for the rest of the run | its discrepancy alarm was raised ([`super::discrepancy`]): its running feedback disagreed with its command for the discrepancy time |
 //! | `downstream_actuator_runs_uncommanded` | every actuator upstream of one that runs although commanded off | while that alarm is raised |
 //! | `device_watchdog_tripped` | all | the device reports its heartbeat watchdog tripped: it holds every actuator off, and the control program mirrors that so its pump sequences and the applied action stay true |
 //!
-//! Why a pump is stopped before its destination is full: a vacuum pump discharges its whole
-//! internal container when it is switched off (section 5.2), so stopping it cannot undo what
-//! it holds; it can only stop it holding more. The content is bounded from above by
-//! [`PumpConstants::load_bound_l`] and must fit in the destination's room:
+//! What a pump can still put into its destination depends on its kind, a data-sheet fact
+//! (`kind` in the map's `[plant.vacuum_pump_1|2]`, [`super::PumpKind`];
+//! [`PumpConstants::still_to_come_l`]):
+//! - a **container** pump (the lab plant's, section 5.2) discharges its whole internal
+//!   container when it is switched off, so stopping it cannot undo what it holds; it can only
+//!   stop it holding more. Its content one scan ahead, bounded from above by
+//!   [`PumpConstants::load_bound_l`], must fit in the destination's room, and the full switch
+//!   stopping it is already too late for what it holds (hence the room check below);
+//! - a **direct** pump conveys straight into the destination while on, and switched off its
+//!   flow stops: what it conveyed is in the destination already (in the dosing buffer's
+//!   weight too, so it is not counted again), and only what one more scan can add (its rate
+//!   bound times the scan, nothing during its evacuation) must fit. The device obeys a
+//!   command within the scan (the discrepancy monitor catches a pump that does not), so
+//!   nothing runs on after that. Its full switch stops it as it stops any feeder.
+//!
+//! The rooms:
 //! - buffer 2 (pump 1): while the full switch is off the buffer holds less than 80 % of
 //!   17.42 L, so at least 3.484 L is free, and nothing else feeds buffer 2 while pump 1 runs.
-//!   Pump 1's bound is 2.2 L (nominal 2.124 L), so the check never needs the continuous level.
-//! - dosing buffer 3 (pump 2): pump 2's bound is 3.5 L (nominal 3.178 L), more than the 3.484 L
-//!   above the full switch, so the room is computed from the weight: 17.42 L − weight / bulk
-//!   density, less a margin. The weight is therefore one of pump 2's dependencies.
+//!   Pump 1's container bound is 2.2 L (nominal 2.124 L), so the check never needs the
+//!   continuous level (which is optional).
+//! - dosing buffer 3 (pump 2): pump 2's container bound is 3.5 L (nominal 3.178 L), more than
+//!   the 3.484 L above the full switch, so the room is computed from the weight: 17.42 L −
+//!   weight / bulk density, less a margin. The weight is therefore one of pump 2's
+//!   dependencies, whatever its kind.
 //!
 //! What a drive that does not obey means (feedback monitoring, as a PLC's drive blocks do it):
 //! its interlocks can no longer be enforced, so the stage is unsafe.
@@ -319,8 +333,7 @@ impl Interlocks {
             if full.value {
                 return Some(full_id);
             }
-            let next_on_s = on_s.unwrap_or(0.0) + ahead;
-            (pump.load_bound_l(next_on_s) > room_l - margin).then_some(fit_id)
+            (pump.still_to_come_l(on_s.unwrap_or(0.0), ahead) > room_l - margin).then_some(fit_id)
         };
         let plant = &self.plant;
         // Buffer 2: the room above the full switch (see the module header).

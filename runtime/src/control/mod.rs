@@ -50,7 +50,7 @@ pub use crate::process::{ProcessInputs, Signal};
 pub use discrepancy::{Actuator, Disagreement, Discrepancies, DiscrepancyAlarms};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
 pub use paper_baseline::{PaperBaseline, PaperBaselineConfig};
-pub use plant::{BeltConstants, PlantConstants, PumpConstants};
+pub use plant::{BeltConstants, PlantConstants, PumpConstants, PumpKind};
 use pump_cycle::CycleMeter;
 pub use pump_cycle::{PumpCycle, PumpCycleTotals};
 pub use rule::{Rule, RuleConfig};
@@ -190,6 +190,13 @@ pub trait Controller {
     /// The controller's name in reports: its [`ControllerKind::name`] for the built-in ones.
     fn name(&self) -> &'static str;
 
+    /// The optional signals (io_map names) this controller's setting reads: a scanner is
+    /// refused for a map that lacks one ([`crate::scan::ScanError::ControllerNeeds`]), so
+    /// that no controller acts on a signal that reads "unavailable". Default: none.
+    fn needs(&self) -> &'static [&'static str] {
+        &[]
+    }
+
     /// Decide the action for the next decision period.
     ///
     /// `previous` is the outcome of the period that just ended (None for the first
@@ -209,6 +216,9 @@ pub trait Controller {
 impl<C: Controller + ?Sized> Controller for Box<C> {
     fn name(&self) -> &'static str {
         (**self).name()
+    }
+    fn needs(&self) -> &'static [&'static str] {
+        (**self).needs()
     }
     fn decide(
         &mut self,
@@ -297,7 +307,8 @@ pub struct ControlProgram<C> {
     period: PeriodAccumulator,
     last_outcome: Option<PeriodOutcome>,
     cycle_meters: [CycleMeter; 2],
-    vibration_on_last_scan: bool,
+    /// The commands applied in the last scan (what fed the pumps' sources since).
+    applied_last_scan: Commands,
     cycle_totals: [PumpCycleTotals; 2],
 }
 
@@ -315,8 +326,8 @@ impl<C: Controller> ControlProgram<C> {
             current: Action::OFF,
             period: PeriodAccumulator::default(),
             last_outcome: None,
-            cycle_meters: [CycleMeter::Idle; 2],
-            vibration_on_last_scan: false,
+            cycle_meters: [CycleMeter::default(); 2],
+            applied_last_scan: Commands::OFF,
             cycle_totals: [PumpCycleTotals::default(); 2],
         }
     }
@@ -356,7 +367,7 @@ impl<C: Controller> ControlProgram<C> {
             wanted.vacuum_pump_2_on && !applied.vacuum_pump_2_on,
         ];
         self.measure_cycles(now_s, inputs, started, ended, forced);
-        self.vibration_on_last_scan = applied.vibration_conveyor_on;
+        self.applied_last_scan = applied;
         self.record(inputs, &wanted, &applied, ended);
         self.scan_in_period += 1;
         if self.scan_in_period >= self.scans_per_decision {
@@ -373,20 +384,20 @@ impl<C: Controller> ControlProgram<C> {
         ended: [Option<f64>; 2],
         forced: [bool; 2],
     ) {
-        // What drained the downstream buffers over the scan that just ended.
-        let vibration_was_on = self.vibration_on_last_scan;
         let meters = inputs.meters.get();
-        let buffer_2_l = inputs
-            .buffer_2_level_pct
-            .get()
-            .map(|pct| pct / 100.0 * self.plant.buffer_volume_l);
-        let density = self.plant.bulk_density_kg_per_l;
-        let buffer_3_l = inputs
-            .buffer_3_weight_kg
-            .get()
-            .filter(|_| density > 0.0)
-            .map(|kg| kg / density);
-        let discharge_s = self.plant.discharge_s;
+        let plant = &self.plant;
+        let hopper = |s: &Signal<f64>| s.get().map(|pct| plant.mini_hopper_l(pct));
+        // The sources' feeders as applied over the scan that just ended (their nominal flow).
+        let applied = &self.applied_last_scan;
+        let inflow = [
+            applied.belt_conveyor_rpm * plant.belt_conveyor.l_per_s_per_rpm(),
+            if applied.vibration_conveyor_on {
+                plant.vibration_conveyor_l_per_s
+            } else {
+                0.0
+            },
+        ];
+        let discharge_s = plant.discharge_s;
         let done = [
             self.cycle_meters[0].scan(
                 now_s,
@@ -395,8 +406,8 @@ impl<C: Controller> ControlProgram<C> {
                 forced[0],
                 discharge_s,
                 meters,
-                buffer_2_l,
-                vibration_was_on,
+                hopper(&inputs.mini_hopper_1_level_pct),
+                inflow[0],
                 |a, b| a.since(b).energy_kj.vacuum_pump_1,
             ),
             self.cycle_meters[1].scan(
@@ -406,8 +417,8 @@ impl<C: Controller> ControlProgram<C> {
                 forced[1],
                 discharge_s,
                 meters,
-                buffer_3_l,
-                true,
+                hopper(&inputs.mini_hopper_2_level_pct),
+                inflow[1],
                 |a, b| a.since(b).energy_kj.vacuum_pump_2,
             ),
         ];

@@ -3,12 +3,32 @@
 //! figures by default, paper section 5, Table 1), re-exported here; used by `rule` (tuning)
 //! and by the interlocks (volume reasoning); the learner is never given them.
 
-pub use crate::io_map::{BeltConstants, PlantConstants, PumpConstants};
+pub use crate::io_map::{BeltConstants, PlantConstants, PumpConstants, PumpKind};
 
 impl PumpConstants {
     /// Nominal volume a full cycle moves (L): average rate × conveying time.
     pub fn nominal_load_l(&self) -> f64 {
         self.average_flow_l_per_s * (self.full_after_s - self.evacuation_s).max(0.0)
+    }
+
+    /// Upper bound of what the pump can still put into the buffer below once it is running
+    /// `on_s` seconds and kept on for `ahead_s` more (L): what the "would not fit" interlock
+    /// must find room for ([`super::interlock`]).
+    /// - [`PumpKind::Container`]: its whole content then ([`PumpConstants::load_bound_l`]),
+    ///   all of it discharged at switch-off, whenever that is.
+    /// - [`PumpKind::Direct`]: only what it conveys in those `ahead_s`, at most the drift
+    ///   margin times its average rate after the evacuation time; what it conveyed before is
+    ///   in the buffer already (and in its weight), and switched off its flow stops.
+    pub fn still_to_come_l(&self, on_s: f64, ahead_s: f64) -> f64 {
+        match self.kind {
+            PumpKind::Container => self.load_bound_l(on_s + ahead_s),
+            PumpKind::Direct => {
+                let conveying = |t: f64| (t - self.evacuation_s).max(0.0);
+                self.flow_margin
+                    * self.average_flow_l_per_s
+                    * (conveying(on_s + ahead_s) - conveying(on_s))
+            }
+        }
     }
 
     /// Upper bound of the container's content after `on_s` seconds on (L).

@@ -1,13 +1,30 @@
 //! Pump-cycle measurement: each vacuum pump cycle's on-time, energy and litres, measured by
-//! the control program from its own inputs (the pump's energy meter and the level of the
-//! buffer it discharges into), scan by scan. No allocation, no clock, no panic.
+//! the control program from its own inputs (the pump's energy meter and the continuous
+//! level of the mini hopper it draws from), scan by scan.
+//!
+//! The litres of a cycle are what left the source, whatever the pump does with them: a
+//! container pump holds them until its flap discharges at switch-off, a direct pump conveys
+//! them straight into the buffer below while on; either way, once it is off nothing more is
+//! drawn from the source. So a cycle's litres are the source's drop from the scan the pump
+//! started to the end of its discharge time, plus what the source's own feeder (the belt
+//! conveyor into mini hopper 1, the vibration conveyor into mini hopper 2) put in meanwhile.
+//! That inflow is the feeder's applied drive (belt speed × its flow per rpm; the vibration
+//! conveyor on × its flow) times a factor learned from the source's rise while its pump is
+//! idle and the feeder runs (nothing else moves the source then), starting at 1 (the data
+//! sheet's flow). Neither the pump's kind nor any downstream level is needed.
+//!
+//! What it assumes, and when it is blind: the feeder's flow is proportional to its drive,
+//! with a factor that changes slowly (a feeder whose own source runs dry mid-cycle reads as
+//! a larger cycle); a noisy level reading enters each cycle's litres twice (start and end).
+//!
+//! No allocation, no clock, no panic.
 
 use serde::Serialize;
 
 use crate::episode::MeterCounters;
 
 /// One finished vacuum pump cycle, measured by the control program from its own inputs: the
-/// pump's energy meter and the level of the buffer it discharges into. This is what a
+/// pump's energy meter and the level of the mini hopper it draws from. This is what a
 /// control engineer would log per cycle, and what a priming time is judged by (J/L).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct PumpCycle {
@@ -16,11 +33,9 @@ pub struct PumpCycle {
     /// The pump's energy over the cycle (kJ; instrument air included when the device counts
     /// it, as in the reward).
     pub energy_kj: f64,
-    /// Litres it discharged: the rise of the downstream buffer (pump 1: buffer 2 level;
-    /// pump 2: dosing buffer 3 weight ÷ bulk density) over the discharge, plus that buffer's
-    /// outflow over the same time: the time its outflow ran (vibration conveyor applied on;
-    /// the rotary feeder always) at the rate the buffer fell per second of outflow while the
-    /// pump was on (nothing else feeds it then). Can read slightly negative on a noisy level.
+    /// Litres it drew from its source mini hopper (the module header): the hopper's drop
+    /// from the start to the end of the discharge time, plus the feeder's inflow meanwhile.
+    /// Can read slightly negative on a noisy level.
     pub volume_l: f64,
     /// Plant time the discharge was complete (s).
     pub at_s: f64,
@@ -73,41 +88,91 @@ impl PumpCycleTotals {
     }
 }
 
-/// Measures the pump cycles, scan by scan (see [`PumpCycle`]).
+/// Sources' inflow windows shorter than this (nominal litres) are not learned from: the
+/// level's resolution and noise would dominate.
+const MIN_WINDOW_L: f64 = 0.2;
+
+/// Weight of the past in the inflow factor per learned window (exponential forgetting: the
+/// factor follows a feeder whose flow drifts within some tens of windows).
+const FORGET: f64 = 0.9;
+
+/// The source feeder's flow as a factor on its nominal flow, learned from idle windows.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub(super) enum CycleMeter {
-    #[default]
-    Idle,
-    On {
-        since_s: f64,
-        last_s: f64,
-        meters: Option<MeterCounters>,
+struct InflowFactor {
+    /// Forgetting sums of the measured rise and the nominal inflow over the windows (L).
+    rise_l: f64,
+    nominal_l: f64,
+}
+
+impl InflowFactor {
+    /// The factor: measured over nominal, 1 (the data sheet) until a window was learned.
+    fn get(&self) -> f64 {
+        if self.nominal_l >= MIN_WINDOW_L {
+            (self.rise_l / self.nominal_l).max(0.0)
+        } else {
+            1.0
+        }
+    }
+
+    fn learn(&mut self, rise_l: f64, nominal_l: f64) {
+        if nominal_l >= MIN_WINDOW_L && rise_l.is_finite() {
+            self.rise_l = FORGET * self.rise_l + rise_l;
+            self.nominal_l = FORGET * self.nominal_l + nominal_l;
+        }
+    }
+}
+
+/// Where a pump's cycle is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// No cycle: an inflow window since the source read `level_l`.
+    Idle {
         level_l: Option<f64>,
-        /// Time the downstream buffer's outflow ran while the pump was on (s).
-        drain_s: f64,
+        /// The feeder's nominal inflow since then (L).
+        inflow_l: f64,
     },
-    Discharging {
+    /// A cycle from its start to the end of its discharge time.
+    Cycle {
         since_s: f64,
-        off_s: f64,
-        last_s: f64,
-        until_s: f64,
+        /// Switched off at (s).
+        off_s: Option<f64>,
+        meters: Option<MeterCounters>,
         energy_kj: Option<f64>,
-        level_off_l: Option<f64>,
-        outflow_l_per_s: Option<f64>,
-        /// Time the outflow ran during the discharge (s).
-        drain_s: f64,
+        level_l: Option<f64>,
+        /// The feeder's nominal inflow since the start (L).
+        inflow_l: f64,
         cut_short: bool,
     },
 }
 
+/// Measures one pump's cycles, scan by scan (see the module header).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct CycleMeter {
+    phase: Phase,
+    last_s: Option<f64>,
+    factor: InflowFactor,
+}
+
+impl Default for CycleMeter {
+    fn default() -> Self {
+        CycleMeter {
+            phase: Phase::Idle {
+                level_l: None,
+                inflow_l: 0.0,
+            },
+            last_s: None,
+            factor: InflowFactor::default(),
+        }
+    }
+}
+
 impl CycleMeter {
-    /// Advance by one scan. `started` / `ended` are this scan's sequence events (`forced`: the
-    /// end was an interlock's); `level_l`
-    /// (the downstream buffer's litres) and `meters` are as read this scan; `drain_on` says
-    /// whether the downstream buffer's outflow ran over the previous scan (vibration conveyor
-    /// applied on for buffer 2; the demand's rotary feeder, always, for buffer 3); `energy_kj`
-    /// gives the pump's energy between two readings. Returns a cycle whose discharge
-    /// completed this scan.
+    /// Advance by one scan. `started` / `ended` are this scan's sequence events (`forced`:
+    /// the end was an interlock's); `source_l` (the source mini hopper's litres) and
+    /// `meters` are as read this scan; `inflow_l_per_s` is the source feeder's nominal flow
+    /// over the previous scan (its applied drive times its data-sheet flow); `energy_kj`
+    /// gives the pump's energy between two readings. Returns a cycle whose discharge time
+    /// ended this scan.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn scan(
         &mut self,
@@ -117,40 +182,43 @@ impl CycleMeter {
         forced: bool,
         discharge_s: f64,
         meters: Option<MeterCounters>,
-        level_l: Option<f64>,
-        drain_on: bool,
+        source_l: Option<f64>,
+        inflow_l_per_s: f64,
         energy_kj: impl Fn(&MeterCounters, &MeterCounters) -> f64,
     ) -> Option<PumpCycle> {
+        let dt = self.last_s.map_or(0.0, |t| (now_s - t).max(0.0));
+        self.last_s = Some(now_s);
+        let inflow = if inflow_l_per_s.is_finite() {
+            inflow_l_per_s.max(0.0) * dt
+        } else {
+            0.0
+        };
         let mut done = None;
-        match self {
-            CycleMeter::On {
-                last_s, drain_s, ..
-            }
-            | CycleMeter::Discharging {
-                last_s, drain_s, ..
-            } => {
-                if drain_on {
-                    *drain_s += (now_s - *last_s).max(0.0);
+        match &mut self.phase {
+            Phase::Idle { level_l, inflow_l } => {
+                *inflow_l += inflow;
+                if level_l.is_none() {
+                    // A window starts at a good reading.
+                    *level_l = source_l;
+                    *inflow_l = 0.0;
                 }
-                *last_s = now_s;
             }
-            CycleMeter::Idle => {}
+            Phase::Cycle { inflow_l, .. } => *inflow_l += inflow,
         }
-        if let CycleMeter::Discharging {
+        if let Phase::Cycle {
             since_s,
-            off_s,
-            until_s,
+            off_s: Some(off_s),
             energy_kj: e,
-            level_off_l,
-            outflow_l_per_s,
-            drain_s,
+            level_l: l0,
+            inflow_l,
             cut_short,
             ..
-        } = *self
-            && now_s + 1e-9 >= until_s
+        } = self.phase
+            && now_s + 1e-9 >= off_s + discharge_s
         {
-            let volume = match (level_l, level_off_l, outflow_l_per_s) {
-                (Some(after), Some(off), Some(rate)) => Some(after - off + rate * drain_s),
+            let inflow_l = self.factor.get() * inflow_l;
+            let volume = match (l0, source_l) {
+                (Some(l0), Some(l1)) => Some(l0 - l1 + inflow_l),
                 _ => None,
             };
             done = Some(PumpCycle {
@@ -161,49 +229,47 @@ impl CycleMeter {
                 good: e.is_some() && volume.is_some(),
                 cut_short,
             });
-            *self = CycleMeter::Idle;
+            self.phase = Phase::Idle {
+                level_l: source_l,
+                inflow_l: 0.0,
+            };
         }
         if let (
             Some(_),
-            CycleMeter::On {
-                since_s,
+            Phase::Cycle {
+                off_s: off @ None,
                 meters: m0,
-                level_l: l0,
-                drain_s,
+                energy_kj: e,
+                cut_short,
                 ..
             },
-        ) = (ended, *self)
+        ) = (ended, &mut self.phase)
         {
-            let energy = match (meters, m0) {
+            *e = match (meters, *m0) {
                 (Some(m1), Some(m0)) => Some(energy_kj(&m1, &m0)),
                 _ => None,
             };
-            // Nothing feeds the downstream buffer while its pump holds its load, so its fall
-            // over the on-time is its outflow, at this rate while the outflow runs.
-            let rate = match (level_l, l0) {
-                (Some(l1), Some(l0)) if drain_s > 0.0 => Some(((l0 - l1) / drain_s).max(0.0)),
-                (Some(_), Some(_)) => Some(0.0),
-                _ => None,
-            };
-            *self = CycleMeter::Discharging {
-                since_s,
-                off_s: now_s,
-                last_s: now_s,
-                until_s: now_s + discharge_s,
-                energy_kj: energy,
-                level_off_l: level_l,
-                outflow_l_per_s: rate,
-                drain_s: 0.0,
-                cut_short: forced,
-            };
+            *off = Some(now_s);
+            *cut_short = forced;
         }
         if started {
-            *self = CycleMeter::On {
+            // The idle window that ends here: the source rose only by its feeder.
+            if let Phase::Idle {
+                level_l: Some(l0),
+                inflow_l,
+            } = self.phase
+                && let Some(l1) = source_l
+            {
+                self.factor.learn(l1 - l0, inflow_l);
+            }
+            self.phase = Phase::Cycle {
                 since_s: now_s,
-                last_s: now_s,
+                off_s: None,
                 meters,
-                level_l,
-                drain_s: 0.0,
+                energy_kj: None,
+                level_l: source_l,
+                inflow_l: 0.0,
+                cut_short: false,
             };
         }
         done

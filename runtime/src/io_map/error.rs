@@ -84,6 +84,9 @@ pub enum MapErrorKind {
     /// Unknown `word_order`.
     #[error("unknown word order \"{0}\"; expected big or little")]
     UnknownWordOrder(String),
+    /// Unknown vacuum pump `kind`.
+    #[error("unknown vacuum pump kind \"{0}\"; expected container or direct")]
+    UnknownPumpKind(String),
     /// Unknown `access`.
     #[error("unknown access \"{0}\"; expected read or write")]
     UnknownAccess(String),

@@ -25,7 +25,8 @@
 //!
 //! `[plant]` (optional, every key optional): what the control program, the interlocks and
 //! `rule` know of the plant ([`PlantConstants`]); an absent key is the lab plant's figure
-//! (paper section 5, Table 1). Every key is a number whose name ends in its unit:
+//! (paper section 5, Table 1). Every key but a pump's `kind` (`"container"`, the default, or
+//! `"direct"`: [`PumpKind`]) is a number whose name ends in its unit:
 //! `buffer_volume_l`, `buffer_empty_switch_pct` and `buffer_full_switch_pct` (of the buffer
 //! volume, in (0, 100), full above empty), `mini_hopper_volume_l`, `bulk_density_kg_per_l`,
 //! `vibration_conveyor_l_per_s`, `discharge_s` (at least 0), `discrepancy_s`. `[plant.belt_conveyor]`:
@@ -105,7 +106,7 @@ mod wire;
 
 pub use crate::modbus::{Table, notation};
 pub use error::{MapError, MapErrorKind, MapErrors};
-pub use plant::{BeltConstants, PlantConstants, PumpConstants, plant_listing};
+pub use plant::{BeltConstants, PlantConstants, PumpConstants, PumpKind, plant_listing};
 pub use table::{register_table, register_table_csv};
 pub use types::{
     Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,

@@ -13,10 +13,45 @@ use toml::Spanned;
 
 use super::raw::{RawBelt, RawPlant, RawPump};
 
+/// The kind of a vacuum pump, a data-sheet fact (`kind` in `[plant.vacuum_pump_1|2]`):
+/// what switching it off does to the material it moves. The interlocks depend on it
+/// ([`crate::control::interlock`]); the cycle measurement and the learner do not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PumpKind {
+    /// Conveys into an internal container that its flap discharges into the buffer below
+    /// when it is switched off (the lab plant's pumps, paper section 5.2; the default).
+    #[default]
+    Container,
+    /// Conveys straight into the buffer below while on; switched off, its flow stops.
+    Direct,
+}
+
+impl PumpKind {
+    /// Every kind, in the order the map's error lists them.
+    pub const ALL: [PumpKind; 2] = [PumpKind::Container, PumpKind::Direct];
+
+    /// The kind's name in the map.
+    pub const fn name(self) -> &'static str {
+        match self {
+            PumpKind::Container => "container",
+            PumpKind::Direct => "direct",
+        }
+    }
+
+    /// The kind named `name` in the map.
+    pub fn from_name(name: &str) -> Option<PumpKind> {
+        PumpKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
 /// The runtime's knowledge of one vacuum pump (used by `rule` and the interlocks).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PumpConstants {
+    /// The kind of pump (default: container).
+    #[serde(default)]
+    pub kind: PumpKind,
     /// Evacuation time after switch-on before conveying starts (s).
     pub evacuation_s: f64,
     /// Average conveying rate over the conveying phase (L/s).
@@ -104,6 +139,7 @@ impl Default for PlantConstants {
             vibration_conveyor_l_per_s: 0.40,
             // Nominal load 0.53 L/s × (4.575 − 0.567) s = 2.124 L; bound 2.2 L.
             vacuum_pump_1: PumpConstants {
+                kind: PumpKind::Container,
                 evacuation_s: 0.567,
                 average_flow_l_per_s: 0.53,
                 full_after_s: 4.575,
@@ -117,6 +153,7 @@ impl Default for PlantConstants {
             },
             // Nominal load 0.373 L/s × (9.5 − 0.979) s = 3.178 L; bound 3.5 L.
             vacuum_pump_2: PumpConstants {
+                kind: PumpKind::Container,
                 evacuation_s: 0.979,
                 average_flow_l_per_s: 0.373,
                 full_after_s: 9.5,
@@ -226,7 +263,11 @@ pub(super) const BELT_KEYS: [PlantKey<RawBelt, BeltConstants>; 5] = [
     key!(max_power_w, "W", Positive),
 ];
 
-/// The keys of `[plant.vacuum_pump_1]` and `[plant.vacuum_pump_2]`.
+/// The key of a pump's [`PumpKind`] in `[plant.vacuum_pump_1]` and `[plant.vacuum_pump_2]`
+/// (a name, not a number: not in [`PUMP_KEYS`]).
+pub(super) const PUMP_KIND_KEY: &str = "kind";
+
+/// The numeric keys of `[plant.vacuum_pump_1]` and `[plant.vacuum_pump_2]`.
 pub(super) const PUMP_KEYS: [PlantKey<RawPump, PumpConstants>; 6] = [
     key!(evacuation_s, "s", Positive),
     key!(average_flow_l_per_s, "L/s", Positive),
@@ -247,6 +288,9 @@ pub fn plant_listing(plant: &PlantConstants) -> String {
     fn section<R, T>(out: &mut String, header: &str, keys: &[PlantKey<R, T>], t: &T) {
         out.push_str(header);
         out.push('\n');
+        section_keys(out, keys, t);
+    }
+    fn section_keys<R, T>(out: &mut String, keys: &[PlantKey<R, T>], t: &T) {
         for k in keys {
             // `{:?}` of an f64 is the shortest text that parses back to the same value.
             let line = format!("{} = {:?}", k.name, (k.get)(t));
@@ -261,17 +305,18 @@ pub fn plant_listing(plant: &PlantConstants) -> String {
         &BELT_KEYS,
         &plant.belt_conveyor,
     );
-    section(
-        &mut out,
-        "[plant.vacuum_pump_1]",
-        &PUMP_KEYS,
-        &plant.vacuum_pump_1,
-    );
-    section(
-        &mut out,
-        "[plant.vacuum_pump_2]",
-        &PUMP_KEYS,
-        &plant.vacuum_pump_2,
-    );
+    for (header, pump) in [
+        ("[plant.vacuum_pump_1]", &plant.vacuum_pump_1),
+        ("[plant.vacuum_pump_2]", &plant.vacuum_pump_2),
+    ] {
+        out.push_str(header);
+        out.push('\n');
+        let line = format!("{PUMP_KIND_KEY} = \"{}\"", pump.kind.name());
+        out.push_str(&format!(
+            "{line:<40} # {}\n",
+            PumpKind::ALL.map(PumpKind::name).join(" or ")
+        ));
+        section_keys(&mut out, &PUMP_KEYS, pump);
+    }
     out
 }

@@ -81,6 +81,7 @@ pub(super) struct RawBelt {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawPump {
+    pub(super) kind: Option<Spanned<String>>,
     pub(super) evacuation_s: Option<Spanned<f64>>,
     pub(super) average_flow_l_per_s: Option<Spanned<f64>>,
     pub(super) full_after_s: Option<Spanned<f64>>,

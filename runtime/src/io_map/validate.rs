@@ -18,7 +18,7 @@ use std::ops::{Range, RangeInclusive};
 
 use toml::Spanned;
 
-use super::plant::{BELT_KEYS, PLANT_KEYS, PUMP_KEYS, PlantKey, value_of};
+use super::plant::{BELT_KEYS, PLANT_KEYS, PUMP_KEYS, PUMP_KIND_KEY, PlantKey, PumpKind, value_of};
 use super::position::Lines;
 use super::raw::{RawDevice, RawFile, RawPlant, RawSignal};
 use super::{
@@ -234,6 +234,21 @@ impl<'a> Validator<'a> {
         ] {
             if let Some(pump) = pump {
                 let header = self.lines.of_span(&pump.span());
+                let at = Section { subject, header };
+                let kind = self.key(
+                    at,
+                    PUMP_KIND_KEY,
+                    &pump.get_ref().kind,
+                    Absent::Default(PumpKind::default()),
+                    |k| {
+                        PumpKind::from_name(k)
+                            .ok_or_else(|| MapErrorKind::UnknownPumpKind(k.clone()))
+                    },
+                );
+                match kind {
+                    Some(k) => into.kind = k,
+                    None => ok = false,
+                }
                 ok &= self.plant_keys(subject, header, pump.get_ref(), into, &PUMP_KEYS);
             }
         }

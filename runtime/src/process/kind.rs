@@ -30,6 +30,11 @@ pub struct Counter;
 /// Bit `N` of a status word (read as a number).
 #[derive(Debug)]
 pub struct StatusBit<const N: u32>;
+/// A number the control program can do without (an optional level): `Some(value)` in
+/// engineering units when mapped (not good when non-finite); an unmapped one reads `None`,
+/// "unavailable", so that nothing acts on a made-up value.
+#[derive(Debug)]
+pub struct MaybeNumber;
 /// An actuator's running feedback: a bit in the map, decoded as `Some(running)`; an
 /// unmapped one reads `None`, "no feedback" (the actuator is then not monitored).
 #[derive(Debug)]
@@ -39,6 +44,9 @@ impl Kind for Bit {
     const KIND: SignalKind = SignalKind::Bit;
 }
 impl Kind for Number {
+    const KIND: SignalKind = SignalKind::Number;
+}
+impl Kind for MaybeNumber {
     const KIND: SignalKind = SignalKind::Number;
 }
 impl Kind for Counter {
@@ -67,6 +75,17 @@ impl Decode for Number {
         Signal {
             value: tag.value,
             good: tag.quality.is_good() && tag.value.is_finite(),
+        }
+    }
+}
+
+impl Decode for MaybeNumber {
+    type Value = Option<f64>;
+    fn decode(tag: &Tag, scale: f64) -> Signal<Option<f64>> {
+        let n = Number::decode(tag, scale);
+        Signal {
+            value: Some(n.value),
+            good: n.good,
         }
     }
 }

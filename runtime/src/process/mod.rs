@@ -3,7 +3,8 @@
 //!
 //! Each signal states its field (where the control program sees it), its io_map name, its
 //! kind ([`kind`]: bit, number, wrapping counter, a bit of a status word, an actuator's
-//! running feedback that reads "no feedback" when unmapped), its class
+//! running feedback that reads "no feedback" when unmapped, a number that reads "unavailable"
+//! when unmapped), its class
 //! ([`Class`]) and its doc. Generated from that one list:
 //!
 //! - [`SIGNALS`]: the table of every signal ([`SignalSpec`]), for tools and tests;
@@ -81,10 +82,11 @@ process_image! {
         mini_hopper_1_level_pct: Number = "mini_hopper_1_level", Required;
         /// Mini hopper 2 level (%).
         mini_hopper_2_level_pct: Number = "mini_hopper_2_level", Required;
-        /// Buffer 1 level (%).
-        buffer_1_level_pct: Number = "buffer_1_level", Required;
-        /// Buffer 2 level (%).
-        buffer_2_level_pct: Number = "buffer_2_level", Required;
+        /// Buffer 1 level (%). Unmapped: unavailable (the buffer's switches tell enough).
+        buffer_1_level_pct: MaybeNumber = "buffer_1_level", Optional else None;
+        /// Buffer 2 level (%). Unmapped: unavailable (the buffer's switches tell enough);
+        /// mapped, it adds the learner's `module-flow` reward term of buffer 2.
+        buffer_2_level_pct: MaybeNumber = "buffer_2_level", Optional else None;
         /// Dosing buffer 3 weight (kg).
         buffer_3_weight_kg: Number = "buffer_3_weight", Required;
         /// The device's heartbeat watchdog has tripped (its actuators are forced off).

@@ -166,6 +166,18 @@ pub enum ScanError {
     /// A configuration value is unusable.
     #[error("scan configuration: {0}")]
     Config(String),
+    /// The controller's setting reads an optional signal the map does not have.
+    #[error(
+        "{file}: controller `{controller}` as configured reads signal \"{signal}\" (optional), which the map does not have; map it or choose a setting that does without it"
+    )]
+    ControllerNeeds {
+        /// The map's file.
+        file: String,
+        /// The controller ([`Controller::name`]).
+        controller: &'static str,
+        /// The signal it needs.
+        signal: &'static str,
+    },
 }
 
 /// What one scan did.
@@ -251,6 +263,13 @@ impl<C: Controller> Scanner<C> {
             0
         };
         let binding = Binding::bind(map, config.clock.steps())?;
+        if let Some(&signal) = controller.needs().iter().find(|n| map.signal(n).is_none()) {
+            return Err(ScanError::ControllerNeeds {
+                file: map.file().to_owned(),
+                controller: controller.name(),
+                signal,
+            });
+        }
         // `step` is never a cyclic output, whatever the clock: a realtime device refuses any
         // write that includes it (IllegalDataValue), which would refuse the heartbeat and the
         // setpoint written in the same request. Only a stepping scan writes it, on demand.

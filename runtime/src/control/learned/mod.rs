@@ -333,14 +333,22 @@ impl Learned {
         Ok(())
     }
 
-    /// Litres per stock element from the level signals (None if any is not good).
+    /// Litres per stock element from the level signals (None if any that is used is not
+    /// good). Buffer 2's continuous level is read only by the [`RewardChoice::ModuleFlow`]
+    /// reward (which [`Controller::needs`] declares, so a map without it is refused before
+    /// the first scan); for the other readings buffer 2's entry is 0 and never read.
     fn stock(&self, inputs: &ProcessInputs) -> Option<[f64; 4]> {
         let g = &self.config.ranges;
         let hopper = g.mini_hopper_full_scale_l / 100.0;
         let buffer = g.buffer_full_scale_l / 100.0;
+        let buffer_2 = if self.config.reward.kind == RewardChoice::ModuleFlow {
+            inputs.buffer_2_level_pct.get()?? * buffer
+        } else {
+            0.0
+        };
         Some([
             inputs.mini_hopper_1_level_pct.get()? * hopper,
-            inputs.buffer_2_level_pct.get()? * buffer,
+            buffer_2,
             inputs.mini_hopper_2_level_pct.get()? * hopper,
             inputs.buffer_3_weight_kg.get()? / g.weight_kg_per_l,
         ])
@@ -437,6 +445,13 @@ impl Learned {
 impl Controller for Learned {
     fn name(&self) -> &'static str {
         ControllerKind::Learner.name()
+    }
+
+    fn needs(&self) -> &'static [&'static str] {
+        match self.config.reward.kind {
+            RewardChoice::ModuleFlow => &["buffer_2_level"],
+            RewardChoice::DemandRelative | RewardChoice::Delivered => &[],
+        }
     }
 
     fn decide(
