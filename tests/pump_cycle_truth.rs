@@ -11,12 +11,36 @@
 //! count (0.01 % of 9.1 L) is a percent.
 
 use ecoscan::cosim::InProcess;
-use ecoscan::train::{TrainConfig, load_map, scan_config};
+use ecoscan::train::{TrainConfig, scan_config};
 use plant_sim::device::{ClockMode, Device, DeviceConfig};
 use plant_sim::plant::PumpModel;
 use plant_sim::scenario::Scenario;
-use runtime::control::{Controller, ControllerKind, PlantConstants};
+use runtime::control::{Controller, ControllerKind, PumpCycleTotals, PumpKind};
+use runtime::io_map::IoMap;
+use runtime::process::required_signals;
 use runtime::scan::Scanner;
+
+/// The repository's map with both pumps of `kind`.
+fn map_of_kind(kind: PumpKind) -> IoMap {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/io_map.toml");
+    let text = std::fs::read_to_string(path).expect("io_map.toml");
+    let line = format!("kind = \"{}\"", kind.name());
+    let text = text.replace("kind = \"container\"", &line);
+    assert_eq!(
+        text.matches(&line).count(),
+        2,
+        "both pumps' kind in the map"
+    );
+    IoMap::parse("kind.toml", &text, required_signals(true)).expect("map")
+}
+
+/// What a run gave: per pump the cycle errors and the control program's totals; the
+/// simulator's spilled litres.
+struct Run {
+    errors: [Errors; 2],
+    totals: [PumpCycleTotals; 2],
+    spilled_l: f64,
+}
 
 /// Per-cycle error figures of one pump.
 #[derive(Debug, Default)]
@@ -30,19 +54,17 @@ struct Errors {
     measured_l: f64,
 }
 
-fn run(kind: ControllerKind, model: PumpModel) -> [Errors; 2] {
+/// `kind` on the drift scenario with `model` pumps, the map saying `map_kind`.
+fn run(kind: ControllerKind, model: PumpModel, map_kind: PumpKind) -> Run {
     let config = TrainConfig::default();
-    let map_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("io_map.toml");
-    let map = load_map(&map_path).expect("map");
+    let map = map_of_kind(map_kind);
     let cfg = scan_config(&config, &map);
     let mut scenario = Scenario::drift_at(600.0);
     scenario.params.step_s = config.scan.device_step_s;
     scenario.pump_model = model;
     let device = Device::new(&scenario, DeviceConfig::for_clock(ClockMode::Lockstep));
     let mut transport = InProcess::new(device);
-    let controller: Box<dyn Controller + Send> = kind
-        .build(&PlantConstants::default(), 3)
-        .expect("controller");
+    let controller: Box<dyn Controller + Send> = kind.build(map.plant(), 3).expect("controller");
     let mut scanner = Scanner::new(&map, controller, cfg).expect("scanner");
     let mut seen = [(0u64, 0u64, 0.0f64); 2];
     let mut truth_at = [0.0f64; 2];
@@ -80,7 +102,11 @@ fn run(kind: ControllerKind, model: PumpModel) -> [Errors; 2] {
     for (e, s) in errors.iter_mut().zip(rel_sum) {
         e.mean_rel = s / e.cycles.max(1) as f64;
     }
-    errors
+    Run {
+        errors,
+        totals: *scanner.program().pump_cycle_totals(),
+        spilled_l: transport.device().plant().meters().spilled_total_l(),
+    }
 }
 
 #[test]
@@ -97,8 +123,13 @@ fn cycle_litres_match_the_simulator_for_both_pump_models() {
     const MEAN: f64 = 0.02;
     const MAX: f64 = 0.05;
     for (kind, model, least) in table {
-        let errors = run(kind, model);
-        for (k, e) in errors.iter().enumerate() {
+        let map_kind = match model {
+            PumpModel::Container => PumpKind::Container,
+            PumpModel::Direct => PumpKind::Direct,
+        };
+        let r = run(kind, model, map_kind);
+        assert_eq!(r.spilled_l, 0.0, "{kind} {model:?}: spill");
+        for (k, e) in r.errors.iter().enumerate() {
             let case = format!("{kind} {model:?} pump {}: {e:?}", k + 1);
             eprintln!("{case}");
             assert!(e.cycles >= least, "{case}");
@@ -110,5 +141,53 @@ fn cycle_litres_match_the_simulator_for_both_pump_models() {
                 "{case}"
             );
         }
+    }
+}
+
+#[test]
+fn direct_pumps_are_no_longer_cut_short_cycle_after_cycle() {
+    // A map that calls the direct pumps containers lets a controller restart pump 2 as soon
+    // as the dosing buffer's full switch goes off: the pump evacuates, conveys the switch's
+    // hysteresis and is stopped by the switch again (paper-baseline: nearly every cycle).
+    // The map saying direct holds a restart back until a load fits below the switch: each
+    // fill phase ends with one cycle the switch stops, the rest run their priming time.
+    // (controller, the map's kind, pump 2's cycles cut short: least and most %, least mean
+    // on-time s)
+    let table = [
+        (
+            ControllerKind::PaperBaseline,
+            PumpKind::Container,
+            90.0,
+            100.0,
+            0.0,
+        ),
+        (
+            ControllerKind::PaperBaseline,
+            PumpKind::Direct,
+            0.0,
+            35.0,
+            7.0,
+        ),
+        (ControllerKind::Rule, PumpKind::Container, 30.0, 50.0, 6.0),
+        (ControllerKind::Rule, PumpKind::Direct, 0.0, 25.0, 8.0),
+    ];
+    for (kind, map_kind, least_cut, most_cut, least_on_s) in table {
+        let r = run(kind, PumpModel::Direct, map_kind);
+        let t = &r.totals[1];
+        let cut_pct = 100.0 * t.cut_short as f64 / t.cycles.max(1) as f64;
+        let on_s = t.mean_on_s().unwrap_or(0.0);
+        let case = format!(
+            "{kind}, map {map_kind:?}: pump 2 {} cycles, {} cut short ({cut_pct:.1} %), mean on {on_s:.2} s, {:.0} J/L; pump 1 {} cut of {}; spilled {} L",
+            t.cycles,
+            t.cut_short,
+            t.j_per_l().unwrap_or(f64::NAN),
+            r.totals[0].cut_short,
+            r.totals[0].cycles,
+            r.spilled_l
+        );
+        eprintln!("{case}");
+        assert!((least_cut..=most_cut).contains(&cut_pct), "{case}");
+        assert!(on_s >= least_on_s, "{case}");
+        assert_eq!(r.spilled_l, 0.0, "{case}");
     }
 }

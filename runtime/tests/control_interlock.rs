@@ -2,7 +2,8 @@
 //! put exactly the actuators depending on them in the safe state.
 
 use runtime::control::{
-    Commands, InterlockConfig, InterlockId, Interlocks, PlantConstants, ProcessInputs, Signal,
+    Commands, InterlockConfig, InterlockId, Interlocks, PlantConstants, ProcessInputs, PumpKind,
+    Signal,
 };
 
 /// Every switch off, the levels at 50 %, all good.
@@ -231,6 +232,85 @@ fn a_running_pump_is_stopped_before_its_content_would_not_fit() {
         );
     }
     assert_eq!(il.trips().total(), 0);
+}
+
+#[test]
+fn what_would_not_fit_depends_on_the_pump_kind() {
+    use InterlockId::{Buffer2Full, Buffer3Full, VacuumPump2DischargeWouldNotFit as Fit2};
+    use PumpKind::{Container, Direct};
+    // 10 ms scans, margin 0.05 L, dosing buffer 3 of 17.42 L at 0.6 kg/L. Pump 2: 1.3 ×
+    // 0.373 L/s = 0.4849 L/s at most after 0.979 s of evacuation; pump 1: 1.3 × 0.53 L/s =
+    // 0.689 L/s after 0.567 s; buffer 2 has 3.484 L of room while its full switch is off.
+    // A container pump must find room for its whole content one scan ahead (cap 3.5 L /
+    // 2.2 L), a direct one only for what the next scan conveys (0.004849 L / 0.00689 L).
+    // (kind, pump, litres in the destination (pump 2: from the weight), full switch, on-time
+    // so far (None: off, about to start), the interlock that forces it off)
+    type Case = (PumpKind, usize, f64, bool, Option<f64>, Option<InterlockId>);
+    let cases: [Case; 16] = [
+        // Room 3.4 L, 3.35 L usable: the container's bound 0.4849 × (7.87 + 0.01 − 0.979)
+        // = 3.3463 L fits, at 7.88 s 3.3511 L does not; the direct pump's next scan fits.
+        (Container, 2, 14.02, false, Some(7.87), None),
+        (Container, 2, 14.02, false, Some(7.88), Some(Fit2)),
+        (Direct, 2, 14.02, false, Some(7.88), None),
+        (Direct, 2, 14.02, false, Some(14.0), None),
+        // Room 0.06 L, 0.01 L usable: a container pump 2 s on holds 0.4849 × 1.031 = 0.4999 L;
+        // a direct one adds 0.004849 L per scan; either may start (evacuation: nothing yet).
+        (Container, 2, 17.36, false, Some(2.0), Some(Fit2)),
+        (Direct, 2, 17.36, false, Some(2.0), None),
+        (Container, 2, 17.36, false, None, None),
+        (Direct, 2, 17.36, false, None, None),
+        // Room 0.04 L: less than the margin, nothing may be added, even during evacuation.
+        (Direct, 2, 17.38, false, Some(0.5), Some(Fit2)),
+        (Direct, 2, 17.38, false, None, Some(Fit2)),
+        // The full switch stops either kind.
+        (Container, 2, 10.0, true, Some(3.0), Some(Buffer3Full)),
+        (Direct, 2, 10.0, true, Some(3.0), Some(Buffer3Full)),
+        // Pump 1: its container's 2.2 L cap always fits buffer 2's 3.434 L usable room, and
+        // so does a direct pump's next scan; the full switch stops either.
+        (Container, 1, 0.0, false, Some(10.0), None),
+        (Direct, 1, 0.0, false, Some(10.0), None),
+        (Container, 1, 0.0, true, Some(1.0), Some(Buffer2Full)),
+        (Direct, 1, 0.0, true, Some(1.0), Some(Buffer2Full)),
+    ];
+    for (kind, pump, litres, full, on_s, want) in cases {
+        let mut plant = PlantConstants::default();
+        plant.vacuum_pump_1.kind = kind;
+        plant.vacuum_pump_2.kind = kind;
+        let mut il = Interlocks::new(InterlockConfig::default(), plant, 0.01);
+        let mut inputs = calm();
+        let wanted = if pump == 1 {
+            inputs.buffer_2_full = Signal::good(full);
+            Commands {
+                vacuum_pump_1_on: true,
+                ..Commands::OFF
+            }
+        } else {
+            inputs.buffer_3_weight_kg = Signal::good(litres * 0.6);
+            inputs.buffer_3_full = Signal::good(full);
+            Commands {
+                vacuum_pump_2_on: true,
+                ..Commands::OFF
+            }
+        };
+        let on_times = if pump == 1 {
+            [on_s, None]
+        } else {
+            [None, on_s]
+        };
+        let c = il.apply(&inputs, &wanted, on_times);
+        let case = format!("{kind:?} pump {pump}, {litres} L, full {full}, on {on_s:?}");
+        let running = if pump == 1 {
+            c.vacuum_pump_1_on
+        } else {
+            c.vacuum_pump_2_on
+        };
+        assert_eq!(running, want.is_none(), "{case}");
+        let tripped: Vec<_> = InterlockId::ALL
+            .into_iter()
+            .filter(|&id| il.trips()[id] > 0)
+            .collect();
+        assert_eq!(tripped, want.into_iter().collect::<Vec<_>>(), "{case}");
+    }
 }
 
 #[test]

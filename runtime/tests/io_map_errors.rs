@@ -381,7 +381,12 @@ fn bad_plant_values_are_refused_with_file_line_key() {
         (
             "[plant.vacuum_pump_2]\ncapacity_litres = 3.5",
             1,
-            r#"[plant.vacuum_pump_2]: key "capacity_litres": unknown key; expected one of evacuation_s, average_flow_l_per_s, full_after_s, capacity_l, flow_margin, max_on_s"#,
+            r#"[plant.vacuum_pump_2]: key "capacity_litres": unknown key; expected one of kind, evacuation_s, average_flow_l_per_s, full_after_s, capacity_l, flow_margin, max_on_s"#,
+        ),
+        (
+            "[plant.vacuum_pump_1]\nkind = \"pipe\"",
+            1,
+            r#"[plant.vacuum_pump_1]: key "kind": unknown vacuum pump kind "pipe"; expected container or direct"#,
         ),
     ];
     assert_each_message(cases.iter().map(|&(plant, offset, expected)| {
@@ -399,7 +404,7 @@ fn bad_plant_values_are_refused_with_file_line_key() {
 fn a_plant_section_sets_what_it_names_and_defaults_the_rest() {
     use runtime::io_map::PlantConstants;
     let (t, _) = with_plant(
-        "[plant]\nbuffer_volume_l = 30\n[plant.vacuum_pump_2]\nmax_on_s = 12.5\n[plant.belt_conveyor]\nl_per_min_per_rpm = 0.02",
+        "[plant]\nbuffer_volume_l = 30\n[plant.vacuum_pump_2]\nkind = \"direct\"\nmax_on_s = 12.5\n[plant.belt_conveyor]\nl_per_min_per_rpm = 0.02",
     );
     let map = IoMap::parse("plant.toml", &t, &[]).expect("valid");
     let mut want = PlantConstants {
@@ -407,6 +412,7 @@ fn a_plant_section_sets_what_it_names_and_defaults_the_rest() {
         ..PlantConstants::default()
     };
     want.vacuum_pump_2.max_on_s = 12.5;
+    want.vacuum_pump_2.kind = runtime::io_map::PumpKind::Direct;
     want.belt_conveyor.l_per_min_per_rpm = 0.02;
     assert_eq!(*map.plant(), want);
     let plain = IoMap::parse("valid.toml", &text("valid.toml"), &[]).expect("valid");
@@ -418,6 +424,7 @@ fn the_plant_listing_reads_back_as_the_same_plant() {
     use runtime::io_map::{PlantConstants, plant_listing};
     let mut plant = PlantConstants::default();
     plant.vacuum_pump_1.evacuation_s = 0.1 + 0.2;
+    plant.vacuum_pump_2.kind = runtime::io_map::PumpKind::Direct;
     plant.belt_conveyor.max_rpm = 1500.0;
     let (t, _) = with_plant(&plant_listing(&plant));
     let map = IoMap::parse("listing.toml", &t, &[]).expect("the listing is a valid [plant]");

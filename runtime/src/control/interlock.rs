@@ -12,6 +12,8 @@
 //! | `buffer_3_full` | vacuum pump 2 | dosing buffer 3's full switch is on |
 //! | `vacuum_pump_1_discharge_would_not_fit` | vacuum pump 1 | what it can still put into buffer 2, one scan ahead, exceeds buffer 2's room (below) |
 //! | `vacuum_pump_2_discharge_would_not_fit` | vacuum pump 2 | the same against dosing buffer 3's room |
+//! | `vacuum_pump_1_waits_for_room` | vacuum pump 1 (direct kind) | no start since buffer 2's full switch was last on, until buffer 2 has room for a load below it (below) |
+//! | `vacuum_pump_2_waits_for_room` | vacuum pump 2 (direct kind) | the same for dosing buffer 3 |
 //! | `*_input_not_good` | that actuator | any input the actuator's interlocks depend on is not Good |
 //! | `*_discrepancy` | that actuator, for the rest of the run | its discrepancy alarm was raised ([`super::discrepancy`]): its running feedback disagreed with its command for the discrepancy time |
 //! | `downstream_actuator_runs_uncommanded` | every actuator upstream of one that runs although commanded off | while that alarm is raised |
@@ -31,6 +33,17 @@
 //!   bound times the scan, nothing during its evacuation) must fit. The device obeys a
 //!   command within the scan (the discrepancy monitor catches a pump that does not), so
 //!   nothing runs on after that. Its full switch stops it as it stops any feeder.
+//!
+//!
+//! Why a direct pump waits for room after its full switch: every start costs its evacuation
+//! time's energy before anything flows (section 5.2), and a direct pump started as soon as
+//! the switch goes off again conveys only the switch's hysteresis before the switch stops it
+//! again — cycle after cycle, nearly all of each one's energy spent on evacuation. So once
+//! the full switch has been on, a start is refused until the destination has room below its
+//! full switch for the pump's nominal load ([`PumpConstants::nominal_load_l`]): dosing
+//! buffer 3 by its weight; buffer 2 by its continuous level when mapped, else by its empty
+//! switch (below it the buffer has the volume between the switches free). A container pump
+//! does not need this: its full switch refuses a start only, its load comes at switch-off.
 //!
 //! The rooms:
 //! - buffer 2 (pump 1): while the full switch is off the buffer holds less than 80 % of
@@ -147,6 +160,12 @@ interlocks! {
     VacuumPump1DischargeWouldNotFit = "vacuum_pump_1_discharge_would_not_fit",
     /// Vacuum pump 2's content would not fit into dosing buffer 3: stopped.
     VacuumPump2DischargeWouldNotFit = "vacuum_pump_2_discharge_would_not_fit",
+    /// Vacuum pump 1 (direct kind), stopped by buffer 2's full switch, waits for room for a
+    /// load before it starts again.
+    VacuumPump1WaitsForRoom = "vacuum_pump_1_waits_for_room",
+    /// Vacuum pump 2 (direct kind), stopped by dosing buffer 3's full switch, waits for room
+    /// for a load before it starts again.
+    VacuumPump2WaitsForRoom = "vacuum_pump_2_waits_for_room",
     /// An input of the belt conveyor's interlock is not good: belt off.
     BeltConveyorInputNotGood = "belt_conveyor_input_not_good",
     /// An input of the vibration conveyor's interlock is not good: vibration conveyor off.
@@ -227,6 +246,8 @@ pub struct Interlocks {
     cycle_s: f64,
     mini_hopper_1_latched: bool,
     mini_hopper_2_latched: bool,
+    /// Per vacuum pump: direct, and its full switch was on since it last had room for a load.
+    waits_for_room: [bool; 2],
     active: [bool; InterlockId::COUNT],
     trips: InterlockTrips,
     discrepancies: Discrepancies,
@@ -252,6 +273,7 @@ impl Interlocks {
             // Latched until a good level below the release level is seen.
             mini_hopper_1_latched: true,
             mini_hopper_2_latched: true,
+            waits_for_room: [false; 2],
             active: [false; InterlockId::COUNT],
             trips: InterlockTrips::default(),
         }
@@ -342,6 +364,54 @@ impl Interlocks {
         let w = inputs.buffer_3_weight_kg;
         let buffer_3_room = (w.good && w.value.is_finite())
             .then(|| plant.buffer_volume_l - w.value.max(0.0) / plant.bulk_density_kg_per_l);
+        // Direct pumps after their full switch (see the module header): the litres in the
+        // destination, where known, and whether a load fits below the full switch.
+        let full_l = plant.buffer_volume_l - plant.room_above_full_switch_l();
+        let load_fits = |pump: &PumpConstants, held_l: Option<f64>| {
+            held_l.is_some_and(|l| l + pump.nominal_load_l() <= full_l)
+        };
+        let buffer_2_l = inputs
+            .buffer_2_level_pct
+            .get()
+            .flatten()
+            .filter(|pct| pct.is_finite())
+            .map(|pct| pct / 100.0 * plant.buffer_volume_l);
+        let buffer_2_has_room = load_fits(&plant.vacuum_pump_1, buffer_2_l)
+            || inputs.buffer_2_empty.get() == Some(true);
+        let buffer_3_has_room = load_fits(
+            &plant.vacuum_pump_2,
+            buffer_3_room.map(|room| plant.buffer_volume_l - room),
+        );
+        let waits = &mut self.waits_for_room;
+        let mut wait = |k: usize,
+                        pump: &PumpConstants,
+                        full: &super::Signal<bool>,
+                        has_room: bool,
+                        on_s: Option<f64>,
+                        id: InterlockId|
+         -> Verdict {
+            if pump.kind != super::PumpKind::Direct {
+                return None;
+            }
+            waits[k] = full.get() == Some(true) || (waits[k] && !has_room);
+            (waits[k] && on_s.is_none()).then_some(id)
+        };
+        let wait_1 = wait(
+            0,
+            &plant.vacuum_pump_1,
+            &inputs.buffer_2_full,
+            buffer_2_has_room,
+            on_times[0],
+            InterlockId::VacuumPump1WaitsForRoom,
+        );
+        let wait_2 = wait(
+            1,
+            &plant.vacuum_pump_2,
+            &inputs.buffer_3_full,
+            buffer_3_has_room,
+            on_times[1],
+            InterlockId::VacuumPump2WaitsForRoom,
+        );
         let pump_1 = pump(
             &plant.vacuum_pump_1,
             on_times[0],
@@ -350,7 +420,8 @@ impl Interlocks {
             InterlockId::Buffer2Full,
             InterlockId::VacuumPump1DischargeWouldNotFit,
             InterlockId::VacuumPump1InputNotGood,
-        );
+        )
+        .or(wait_1);
         let pump_2 = pump(
             &plant.vacuum_pump_2,
             on_times[1],
@@ -359,7 +430,8 @@ impl Interlocks {
             InterlockId::Buffer3Full,
             InterlockId::VacuumPump2DischargeWouldNotFit,
             InterlockId::VacuumPump2InputNotGood,
-        );
+        )
+        .or(wait_2);
 
         // The device holds everything off while its watchdog is tripped.
         let watchdog = (inputs.watchdog_tripped.get() == Some(true))
