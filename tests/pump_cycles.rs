@@ -3,7 +3,7 @@
 //! cycle (100 ms scans). Each full cycle of pump 1 moves 2.124 L (0.53 L/s × (4.575 − 0.567) s)
 //! and of pump 2 3.178 L (0.373 L/s × (9.5 − 0.979) s), at 415 W (305 W + 1 Nm³/h of air at
 //! 0.11 kWh/Nm³) and 566 W for the whole on-time. The measurement sees only the I/O image:
-//! the pump's energy meter and the downstream buffer's level or weight.
+//! the pump's energy meter and the source mini hopper's level (with the feeder's inflow).
 
 use ecoscan::cosim::InProcess;
 use ecoscan::train::{TrainConfig, load_map, scan_config};
@@ -87,7 +87,7 @@ fn measured_cycles_match_the_simulator() {
                 k + 1,
                 c.energy_kj
             );
-            // Volume from the downstream level with the outflow correction: within 1 %.
+            // Volume from the source's drop with the inflow correction: within 1 %.
             assert!(
                 (c.volume_l - litres).abs() < 0.01 * litres,
                 "pump {} cycle at {} s: {} L, want {litres}",

@@ -314,6 +314,113 @@ fn what_would_not_fit_depends_on_the_pump_kind() {
 }
 
 #[test]
+fn a_direct_pump_waits_for_room_for_a_load_after_its_full_switch() {
+    // Both pumps wanted on, off (about to start). Full switch level 13.936 L of 17.42 L: a
+    // load fits below it when the buffer holds at most 13.936 − 3.178 = 10.758 L (pump 2,
+    // from the weight at 0.6 kg/L) or 13.936 − 2.124 = 11.812 L (pump 1, from buffer 2's
+    // level when mapped; else its empty switch says so).
+    // Steps of one run: (buffer 2 full, buffer 2 empty, buffer 2 level %, buffer 3 full,
+    // buffer 3 litres, pump 1 and 2 started: container kind, direct kind)
+    type Step = (
+        bool,
+        bool,
+        Option<f64>,
+        bool,
+        f64,
+        (bool, bool),
+        (bool, bool),
+    );
+    let steps: [Step; 7] = [
+        (false, false, None, false, 10.0, (true, true), (true, true)),
+        // The full switches come on: no start, either kind.
+        (
+            true,
+            false,
+            None,
+            true,
+            14.0,
+            (false, false),
+            (false, false),
+        ),
+        // Off again, 13.5 L in buffer 3, buffer 2 between its switches: the direct pumps wait.
+        (
+            false,
+            false,
+            None,
+            false,
+            13.5,
+            (true, true),
+            (false, false),
+        ),
+        // 10.8 L: not yet room for pump 2's load; buffer 2's level says 11.9 L: not for pump 1's.
+        (
+            false,
+            false,
+            Some(68.3),
+            false,
+            10.8,
+            (true, true),
+            (false, false),
+        ),
+        // 10.7 L and 11.8 L (67.7 %): both fit.
+        (
+            false,
+            false,
+            Some(67.7),
+            false,
+            10.7,
+            (true, true),
+            (true, true),
+        ),
+        // Full again, then off with buffer 2 at its empty switch (level unmapped): pump 1 may
+        // start; pump 2 waits (13 L in buffer 3).
+        (
+            true,
+            false,
+            None,
+            true,
+            14.0,
+            (false, false),
+            (false, false),
+        ),
+        (false, true, None, false, 13.0, (true, true), (true, false)),
+    ];
+    for kind in [PumpKind::Container, PumpKind::Direct] {
+        let mut plant = PlantConstants::default();
+        plant.vacuum_pump_1.kind = kind;
+        plant.vacuum_pump_2.kind = kind;
+        let mut il = Interlocks::new(InterlockConfig::default(), plant, 0.01);
+        let want = Commands {
+            vacuum_pump_1_on: true,
+            vacuum_pump_2_on: true,
+            ..Commands::OFF
+        };
+        for (i, &(f2, e2, l2, f3, l3, container, direct)) in steps.iter().enumerate() {
+            let mut inputs = calm();
+            inputs.buffer_2_full = Signal::good(f2);
+            inputs.buffer_2_empty = Signal::good(e2);
+            inputs.buffer_2_level_pct = Signal::good(l2);
+            inputs.buffer_3_full = Signal::good(f3);
+            inputs.buffer_3_weight_kg = Signal::good(l3 * 0.6);
+            let c = il.apply(&inputs, &want, [None, None]);
+            let expected = if kind == PumpKind::Direct {
+                direct
+            } else {
+                container
+            };
+            assert_eq!(
+                (c.vacuum_pump_1_on, c.vacuum_pump_2_on),
+                expected,
+                "{kind:?} step {i}"
+            );
+        }
+        let waits = il.trips()[InterlockId::VacuumPump1WaitsForRoom]
+            + il.trips()[InterlockId::VacuumPump2WaitsForRoom];
+        assert_eq!(waits, if kind == PumpKind::Direct { 2 + 1 } else { 0 });
+    }
+}
+
+#[test]
 fn comm_lost_inputs_put_every_output_in_the_safe_state() {
     let mut il = interlocks();
     let mut inputs = calm();

@@ -46,6 +46,9 @@ pub struct EpisodeLine {
     pub pump_cycles: [u64; 2],
     /// Per vacuum pump: summed on-time of those cycles (s).
     pub pump_on_s: [f64; 2],
+    /// Per vacuum pump: cycles measured in the episode, and of them cut short by an
+    /// interlock.
+    pub pump_measured: [(u64, u64); 2],
     /// Metered energy per actuator (kJ).
     pub energy_by_actuator_kj: runtime::episode::ActuatorEnergy,
 }
@@ -73,6 +76,7 @@ fn lines_of(
 ) -> Vec<EpisodeLine> {
     let mut before: Stock = rows.stock_start;
     let mut cycles_before = [(0u64, 0.0f64); 2];
+    let mut measured_before = [(0u64, 0u64); 2];
     rows.episodes
         .iter()
         .enumerate()
@@ -90,6 +94,15 @@ fn lines_of(
                 pump_on_s[k] = (t - t0).max(0.0);
             }
             cycles_before = row.pump_cycles_end;
+            let mut pump_measured = [(0u64, 0u64); 2];
+            for ((m, &(n, c)), &(n0, c0)) in pump_measured
+                .iter_mut()
+                .zip(&row.pump_measured_end)
+                .zip(&measured_before)
+            {
+                *m = (n.saturating_sub(n0), c.saturating_sub(c0));
+            }
+            measured_before = row.pump_measured_end;
             EpisodeLine {
                 controller,
                 seed,
@@ -103,6 +116,7 @@ fn lines_of(
                 shortfall_l: r.shortfall_l,
                 pump_cycles,
                 pump_on_s,
+                pump_measured,
                 energy_by_actuator_kj: r.energy_by_actuator_kj,
             }
         })

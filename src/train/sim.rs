@@ -27,6 +27,9 @@ pub struct EpisodeRow {
     pub stock_end: Stock,
     /// Per vacuum pump: cycles ended and their summed on-time (s) since the run began.
     pub pump_cycles_end: [(u64, f64); 2],
+    /// Per vacuum pump: cycles measured to the end of their discharge time, and of them cut
+    /// short by an interlock, since the run began ([`runtime::control::PumpCycleTotals`]).
+    pub pump_measured_end: [(u64, u64); 2],
 }
 
 /// What a run produced.
@@ -99,6 +102,10 @@ pub fn run_on<C: Controller, T: Transport>(
                 record,
                 stock_end: stock(transport),
                 pump_cycles_end: [ended(&seq.vacuum_pump_1), ended(&seq.vacuum_pump_2)],
+                pump_measured_end: scanner
+                    .program()
+                    .pump_cycle_totals()
+                    .map(|t| (t.cycles, t.cut_short)),
             });
             if !on_episode(rows.len() as u32, scanner.controller_mut()) {
                 break;

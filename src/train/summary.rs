@@ -37,6 +37,11 @@ pub struct ControllerSummary {
     pub vacuum_pump_1_mean_on_s: Stat,
     /// The same for vacuum pump 2 (9.5 s full on the nominal plant).
     pub vacuum_pump_2_mean_on_s: Stat,
+    /// Of vacuum pump 1's cycles measured over the window, the share an interlock cut short
+    /// (%).
+    pub vacuum_pump_1_cut_short_pct: Stat,
+    /// The same for vacuum pump 2.
+    pub vacuum_pump_2_cut_short_pct: Stat,
     /// Metered energy per episode over the window, by actuator (kJ; belt conveyor, vibration
     /// conveyor, vacuum pump 1, vacuum pump 2, rotary feeder; air included when counted).
     pub energy_by_actuator_kj_per_episode: [Stat; 5],
@@ -145,6 +150,7 @@ fn summarize_controller(
     let mut sh = Vec::new();
     let mut rw = Vec::new();
     let mut on = [Vec::new(), Vec::new()];
+    let mut cut = [Vec::new(), Vec::new()];
     let mut by: [Vec<f64>; 5] = Default::default();
     for j in results.iter().filter(|j| j.controller == controller) {
         let w: Vec<&EpisodeLine> = j
@@ -161,6 +167,14 @@ fn summarize_controller(
             w.iter().map(|l| l.energy_corrected_kj).sum(),
             w.iter().map(|l| l.volume_l).sum(),
         ));
+        for (k, cut_k) in cut.iter_mut().enumerate() {
+            let (n, c) = w.iter().fold((0u64, 0u64), |(n, c), l| {
+                (n + l.pump_measured[k].0, c + l.pump_measured[k].1)
+            });
+            if n > 0 {
+                cut_k.push(100.0 * c as f64 / n as f64);
+            }
+        }
         for (k, on_k) in on.iter_mut().enumerate() {
             let cycles: u64 = w.iter().map(|l| l.pump_cycles[k]).sum();
             let total: f64 = w.iter().map(|l| l.pump_on_s[k]).sum();
@@ -187,6 +201,8 @@ fn summarize_controller(
         reward_per_episode: Stat::of(&rw),
         vacuum_pump_1_mean_on_s: Stat::of(&on[0]),
         vacuum_pump_2_mean_on_s: Stat::of(&on[1]),
+        vacuum_pump_1_cut_short_pct: Stat::of(&cut[0]),
+        vacuum_pump_2_cut_short_pct: Stat::of(&cut[1]),
         energy_by_actuator_kj_per_episode: [
             Stat::of(&by[0]),
             Stat::of(&by[1]),

@@ -122,8 +122,10 @@ impl InflowFactor {
     }
 }
 
-/// Where a pump's cycle is.
+/// Where a pump's cycle is. (The cycle's meter reading makes it the larger variant; boxing
+/// it would allocate in the scan.)
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 enum Phase {
     /// No cycle: an inflow window since the source read `level_l`.
     Idle {

@@ -30,7 +30,8 @@
 //!     ([`crate::episode::RewardWeights`]).
 //!   - [`RewardChoice::ModuleFlow`]: eq. 35 per transport stage and summed, from the level
 //!     signals, `m = 5·D + ΔV_mh1 + 2·ΔV_b2 + 3·ΔV_mh2 + 4·ΔV_b3` (a potential-based shaping
-//!     of `m = D`, Ng et al. 1999).
+//!     of `m = D`, Ng et al. 1999). It reads buffer 2's continuous level, an optional signal:
+//!     a map without it is refused for this reading ([`Controller::needs`]).
 //!
 //! - **Cycle reward** of the priming times ([`LearnedHyper::priming_cycle_credit`], default
 //!   on): a priming time is latched when a pump cycle starts and decides that whole cycle,
