@@ -85,7 +85,8 @@ process_image! {
         /// Buffer 1 level (%). Unmapped: unavailable (the buffer's switches tell enough).
         buffer_1_level_pct: MaybeNumber = "buffer_1_level", Optional else None;
         /// Buffer 2 level (%). Unmapped: unavailable (the buffer's switches tell enough);
-        /// mapped, it adds the learner's `module-flow` reward term of buffer 2.
+        /// mapped, it adds the learner's `module-flow` reward term of buffer 2 and lets a direct
+        /// vacuum pump 1 start again as soon as a load fits (else: at the empty switch).
         buffer_2_level_pct: MaybeNumber = "buffer_2_level", Optional else None;
         /// Dosing buffer 3 weight (kg).
         buffer_3_weight_kg: Number = "buffer_3_weight", Required;
