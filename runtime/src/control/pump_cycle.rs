@@ -277,3 +277,64 @@ impl CycleMeter {
         done
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A source fed at `real` L/s while its feeder is said to give `nominal`, idle for
+    /// `idle_scans`, then a cycle drawing 0.5 L/s for 40 scans of 0.1 s (2 L, the feeder
+    /// running throughout) and its 0.5 s discharge time; returns the cycle's litres.
+    fn cycle_litres(nominal: f64, real: f64, idle_scans: u32) -> f64 {
+        let dt = 0.1;
+        let mut meter = CycleMeter::default();
+        let mut level = 5.0;
+        let start = idle_scans;
+        for k in 0..=start + 45 {
+            let now = f64::from(k) * dt;
+            let started = k == start;
+            let ended = (k == start + 40).then_some(4.0);
+            let done = meter.scan(
+                now,
+                started,
+                ended,
+                false,
+                0.5,
+                Some(MeterCounters::default()),
+                Some(level),
+                nominal,
+                |_, _| 0.0,
+            );
+            if let Some(c) = done {
+                assert!(c.good && (c.on_s - 4.0).abs() < 1e-9);
+                return c.volume_l;
+            }
+            let pumping = (start..start + 40).contains(&k);
+            level += real * dt - if pumping { 0.5 * dt } else { 0.0 };
+        }
+        f64::NAN
+    }
+
+    #[test]
+    fn the_feeder_inflow_factor_is_learned_while_idle() {
+        // (nominal L/s, real L/s, idle scans, litres expected): the inflow over the cycle
+        // (4.5 s) is corrected by the factor learned in the idle window before it; a window
+        // below 0.2 nominal litres is not learned from (the data sheet's factor 1 stays).
+        let table = [
+            (0.3, 0.3, 100, 2.0),
+            (0.3, 0.27, 100, 2.0),
+            (0.3, 0.33, 100, 2.0),
+            (0.0, 0.0, 100, 2.0),
+            // 0.3 L/s × 0.5 s = 0.15 L window: factor 1, the cycle reads 0.3 × 0.1 × 4.5 =
+            // 0.135 L high.
+            (0.3, 0.27, 5, 2.135),
+        ];
+        for (nominal, real, idle, want) in table {
+            let got = cycle_litres(nominal, real, idle);
+            assert!(
+                (got - want).abs() < 1e-9,
+                "nominal {nominal}, real {real}, idle {idle}: {got} L, want {want}"
+            );
+        }
+    }
+}
