@@ -562,7 +562,14 @@ impl<
 
     /// Draws an action in the signals' units.
     fn sample(&mut self, pol: &PolicyAt<AC, AD>) -> Action<AC, AD> {
-        let (u, binary) = pol.sample(&mut self.rng);
+        let (mut u, binary) = pol.sample(&mut self.rng);
+        if self.hyper.cycle_mirrored {
+            for ((ui, c), &mu) in u.iter_mut().zip(&self.cycles).zip(&pol.mu) {
+                if let Some(z) = c.mirror() {
+                    *ui = rbf::clamp01(mu - pol.sigma * z);
+                }
+            }
+        }
         let mut continuous = [0.0; AC];
         for (k, (c, &ui)) in continuous.iter_mut().zip(&u).enumerate() {
             *c = self.features.denormalize(k, ui);
@@ -671,13 +678,18 @@ impl<
             .iter_mut()
             .zip(took_effect)
             .zip(&self.hyper.credit);
-        for (((cycle, &effect), &credit), &mu) in latches.zip(&prev.pol.mu) {
+        let sampled_u = self.features.normalize_action(&prev.action);
+        for ((((cycle, &effect), &credit), &mu), &u) in latches.zip(&prev.pol.mu).zip(&sampled_u) {
             if effect && credit == Credit::Cycle {
-                cycle.latch(Latch {
-                    ps: prev.ps,
-                    mu,
-                    sigma: prev.pol.sigma,
-                });
+                let sigma = prev.pol.sigma;
+                cycle.latch(
+                    Latch {
+                        ps: prev.ps,
+                        mu,
+                        sigma,
+                    },
+                    (u - mu) / sigma,
+                );
             }
         }
         self.counters.updates += 1;

@@ -137,6 +137,9 @@ pub struct HyperParameters<const AC: usize> {
     pub cycle_alpha: f32,
     /// NLMS rate of the cycle reward's baseline (default 0.2).
     pub cycle_baseline_alpha: f32,
+    /// Antithetic sampling of cycle-credited actions: every second latched sample mirrors
+    /// the one before it about the mean (`μ − σz` after `μ + σz`).
+    pub cycle_mirrored: bool,
 }
 
 impl<const AC: usize> Default for HyperParameters<AC> {
@@ -160,6 +163,7 @@ impl<const AC: usize> Default for HyperParameters<AC> {
             credit: [Credit::PerDecision; AC],
             cycle_alpha: 0.02,
             cycle_baseline_alpha: 0.2,
+            cycle_mirrored: false,
         }
     }
 }

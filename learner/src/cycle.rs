@@ -29,6 +29,15 @@
 //! (as [`crate::HyperParameters::mean_in_range`]); `α_cycle` does not decay, so the choice
 //! keeps following a drifting plant.
 //!
+//! With [`crate::HyperParameters::cycle_mirrored`], latched samples come in antithetic pairs
+//! (Sehnke et al. 2010, symmetric sampling in parameter-exploring policy gradients): the
+//! first of a pair is drawn fresh, `μ + σz`, and the next latched sample is its mirror
+//! `μ − σz`. Over a pair the baseline cancels from the two steps (`(r₊ − b)z + (r₋ − b)(−z)
+//! = (r₊ − r₋)z`), so the pair's step is a central difference of the cycle reward, free of
+//! the baseline's error and of the noise an unpaired sample adds. A pair is a pair of
+//! latches, not of decisions: decisions in between (no cycle started) mirror too, but are
+//! never latched.
+//!
 //! The per-decision actor step is never taken along such an action, and the critic's
 //! `Q(s, a)` still sees its value as an action feature.
 //!
@@ -76,24 +85,39 @@ pub(crate) struct CycleCredit<const FA: usize> {
     /// Weights `v` of the baseline `b(s) = vᵀφ_s`, once a cycle's reward has set them.
     baseline: Option<[f32; FA]>,
     mean_square: f32,
+    /// Standard score of the last latched sample that was drawn fresh: the next latched
+    /// sample mirrors it (antithetic sampling), then a fresh one is drawn again.
+    mirror: Option<f32>,
 }
 
 impl<const FA: usize> CycleCredit<FA> {
     /// Number of `f32`s of [`Self::save`]: latch present (0.0/1.0), latched μ, latched σ,
-    /// advantage mean square, baseline started (0.0/1.0), latched `φ_s`, baseline weights.
-    pub(crate) const SNAPSHOT_F32S: usize = 5 + 2 * FA;
+    /// advantage mean square, baseline started (0.0/1.0), latched `φ_s`, baseline weights,
+    /// mirror open (0.0/1.0), mirrored score.
+    pub(crate) const SNAPSHOT_F32S: usize = 7 + 2 * FA;
 
     pub(crate) const fn new() -> Self {
         Self {
             latch: None,
             baseline: None,
             mean_square: 0.0,
+            mirror: None,
         }
     }
 
-    /// Latches a decision (replacing one that is waiting).
-    pub(crate) fn latch(&mut self, latch: Latch<FA>) {
+    /// Latches a decision (replacing one that is waiting) whose sample had standard score
+    /// `z`: a fresh sample is mirrored by the next latched one, a mirrored one ends the pair.
+    pub(crate) fn latch(&mut self, latch: Latch<FA>, z: f32) {
         self.latch = Some(latch);
+        self.mirror = match self.mirror {
+            Some(_) => None,
+            None => z.is_finite().then_some(z),
+        };
+    }
+
+    /// The standard score the next sample must mirror, if a pair is open.
+    pub(crate) fn mirror(&self) -> Option<f32> {
+        self.mirror
     }
 
     /// Whether a decision is latched.
@@ -159,6 +183,8 @@ impl<const FA: usize> CycleCredit<FA> {
         w.flag(self.baseline.is_some());
         w.f32s(ps);
         w.f32s(self.baseline.as_ref().unwrap_or(&[0.0; FA]));
+        w.flag(self.mirror.is_some());
+        w.f32(self.mirror.unwrap_or(0.0));
     }
 
     /// Reads what [`Self::save`] wrote (values validated by the caller).
@@ -174,7 +200,10 @@ impl<const FA: usize> CycleCredit<FA> {
         r.f32s(&mut latch.ps);
         let mut baseline = [0.0; FA];
         r.f32s(&mut baseline);
+        let mirrored = r.flag();
+        let z = r.f32();
         self.latch = latched.then_some(latch);
         self.baseline = started.then_some(baseline);
+        self.mirror = mirrored.then_some(z);
     }
 }

@@ -233,7 +233,12 @@ fn actor_finds_optimum_of_quadratic_bandit() {
 /// per-decision reward is noise only. Returns the greedy priming time after `cycles` cycles
 /// and how many cycles were learned from.
 fn latched_pump(credit: Credit, cycles: usize) -> (f32, u32) {
+    latched_pump_with(credit, false, cycles)
+}
+
+fn latched_pump_with(credit: Credit, mirrored: bool, cycles: usize) -> (f32, u32) {
     let hyper = HyperParameters {
+        cycle_mirrored: mirrored,
         alpha_decay_episodes: f32::INFINITY,
         sigma: 0.2,
         sigma_decay: 0.99,
@@ -304,6 +309,66 @@ fn cycle_credit_finds_a_latched_interior_optimum() {
         "per-decision actor: greedy priming {t} s"
     );
     assert_eq!(learned, 0);
+}
+
+/// With mirrored sampling, every second latched sample is the first one reflected about the
+/// mean (`μ − σz` after `μ + σz`, the mean unchanged in between when no outcome arrived),
+/// then a fresh sample follows; and the mirrored learner still finds the kinked optimum
+/// within ± 0.4 s (measured: 3.67 s, the optimum of the smoothed cost: the cost rises 7×
+/// faster above the kink than below it, so exploration pulls the best mean below 4 s).
+#[test]
+fn mirrored_sampling_pairs_latched_samples() {
+    let cfg = Config {
+        state_ranges: [],
+        action_ranges: [Range::new(0.0, 15.0)],
+        hyper: HyperParameters {
+            credit: [Credit::Cycle],
+            cycle_mirrored: true,
+            sigma: 0.2,
+            ..HyperParameters::default()
+        },
+    };
+    let mut l = Quadratic::new(&cfg, 4).unwrap();
+    let obs = Observation {
+        binary: [],
+        continuous: [],
+    };
+    let mu = l.greedy_action(&obs).unwrap().continuous[0];
+    let mut applied = Action {
+        continuous: [mu],
+        binary: [],
+    };
+    // Every third decision's value is latched (reported as taking effect by the next step,
+    // as a pump start would), so decisions 0, 3, 6, … are latched; no cycle outcome is
+    // reported, so the mean stays where it is. Latch 0 (fresh) opens a pair, decision 3
+    // mirrors it and closes it, decision 6 is fresh again, and so on.
+    let mut latched = Vec::new();
+    for k in 0..19usize {
+        let d = l
+            .step_with_effect(&obs, 0.0, &applied, &[k % 3 == 1])
+            .unwrap();
+        applied = d.action;
+        if k % 3 == 0 {
+            latched.push(d.action.continuous[0]);
+        }
+    }
+    let cases = [(0usize, 1usize), (2, 3), (4, 5)];
+    for (fresh, mirror) in cases {
+        let (a, b) = (latched[fresh] - mu, latched[mirror] - mu);
+        assert!(
+            (a + b).abs() < 1e-4 && a.abs() > 1e-3,
+            "pair {fresh}/{mirror}: {} and {} about {mu}",
+            latched[fresh],
+            latched[mirror]
+        );
+    }
+    assert!(
+        (latched[1] - mu + (latched[2] - mu)).abs() > 1e-3,
+        "a new pair starts fresh"
+    );
+    let (t, learned) = latched_pump_with(Credit::Cycle, true, 1500);
+    assert!((t - 4.0).abs() < 0.4, "mirrored: greedy priming {t} s");
+    assert_eq!(learned, 1499);
 }
 
 /// A cycle outcome without a latch, for an action without cycle credit, or with a non-finite

@@ -77,12 +77,12 @@ fn fix_crc(buf: &mut [u8]) {
     buf[body..].copy_from_slice(&c.to_le_bytes());
 }
 
-/// Size: header 108 + 4·(2·1944 + 2·180 + 36+3+1+1+54+3+1+54 + 3·(5 + 2·36)) + 4 bytes.
+/// Size: header 108 + 4·(2·1944 + 2·180 + 36+3+1+1+54+3+1+54 + 3·(7 + 2·36)) + 4 bytes.
 #[test]
 fn snapshot_length_is_as_documented() {
     assert_eq!(PaperLearner::CRITIC_WEIGHTS, 1944);
     assert_eq!(PaperLearner::ACTOR_PARAMETERS, 180);
-    assert_eq!(LEN, 108 + 4 * (2 * 1944 + 2 * 180 + 153 + 3 * 77) + 4);
+    assert_eq!(LEN, 108 + 4 * (2 * 1944 + 2 * 180 + 153 + 3 * 79) + 4);
     let buf = snapshot_of(&trained().0);
     assert_eq!(&buf[..4], &MAGIC);
     assert_eq!(u16::from_le_bytes([buf[4], buf[5]]), VERSION);
@@ -102,6 +102,51 @@ fn round_trip_continues_bit_identically() {
     let ca = drive(&mut a, 333, 300, last);
     let cb = drive(&mut b, 333, 300, last);
     assert_eq!(ca, cb);
+    assert_eq!(snapshot_of(&a), snapshot_of(&b));
+}
+
+/// The same with the priming times on cycle credit and mirrored sampling, restored while a
+/// latch and a mirror are open: the continuation (latches, mirrored samples, cycle
+/// outcomes) is bit-identical.
+#[test]
+fn round_trip_keeps_latches_and_mirrors() {
+    use learner::Credit;
+    let mut cfg = config();
+    cfg.hyper.credit = [Credit::Cycle, Credit::Cycle, Credit::PerDecision];
+    cfg.hyper.cycle_mirrored = true;
+    // Latch pump 1's value every 4th decision and pump 2's every 6th; report each cycle
+    // two decisions later with a reward that depends on the latched value.
+    let run = |l: &mut PaperLearner, from: usize, n: usize, mut applied: Action<3, 1>| {
+        let mut out = Vec::new();
+        for k in from..from + n {
+            let effect = [k % 4 == 1, k % 6 == 1, true];
+            let d = l
+                .step_with_effect(&obs(k), ((k as f32) * 0.37).sin(), &applied, &effect)
+                .unwrap();
+            for (i, every) in [(0usize, 4usize), (1, 6)] {
+                if k % every == 3 {
+                    let t = applied.continuous[i];
+                    out.push(l.cycle_outcome(i, -(t - 2.5).abs(), t));
+                }
+            }
+            applied = d.action;
+            out.push(learner::CycleOutcome::Learned {
+                advantage: applied.continuous[0],
+            });
+        }
+        (out, applied)
+    };
+    let mut a = PaperLearner::new(&cfg, 21).unwrap();
+    let start = Action {
+        continuous: [1.0; 3],
+        binary: [false],
+    };
+    let (_, last) = run(&mut a, 0, 333, start);
+    let buf = snapshot_of(&a);
+    let mut b = PaperLearner::new(&cfg, 999).unwrap();
+    b.restore(&buf).unwrap();
+    assert_eq!(snapshot_of(&b), buf);
+    assert_eq!(run(&mut a, 333, 300, last), run(&mut b, 333, 300, last));
     assert_eq!(snapshot_of(&a), snapshot_of(&b));
 }
 

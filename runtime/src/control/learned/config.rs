@@ -163,6 +163,8 @@ pub struct LearnedHyper {
     pub cycle_alpha: f32,
     /// NLMS rate of the cycle reward's baseline.
     pub cycle_baseline_alpha: f32,
+    /// Antithetic sampling of the priming times ([`learner::HyperParameters`]).
+    pub cycle_mirrored: bool,
     /// Also learn from pump cycles an interlock cut short (their on-time is the
     /// interlock's, not the decision's; default false).
     pub cycle_learn_from_cut: bool,
@@ -180,13 +182,14 @@ impl Default for LearnedHyper {
             alpha_decay_episodes: 100.0,
             sigma: 0.2,
             sigma_decay: 0.99,
-            sigma_min: 0.01,
+            sigma_min: 0.007,
             natural: false,
             replacing_traces: false,
             mean_in_range: false,
             priming_cycle_credit: true,
             cycle_alpha: 0.005,
             cycle_baseline_alpha: 0.8,
+            cycle_mirrored: true,
             cycle_learn_from_cut: false,
             q_minus_v: false,
         }
@@ -229,6 +232,7 @@ impl LearnedHyper {
             },
             cycle_alpha: self.cycle_alpha,
             cycle_baseline_alpha: self.cycle_baseline_alpha,
+            cycle_mirrored: self.cycle_mirrored,
             ..HyperParameters::default()
         }
     }
