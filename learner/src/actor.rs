@@ -183,15 +183,15 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
         sigma: f32,
         in_range: &[bool; AC],
     ) -> PolicyAt<AC, AD> {
-        let mut mu = [0.0f32; AC];
-        for ((m, th), &held) in mu.iter_mut().zip(&self.theta.c).zip(in_range) {
-            let raw = crate::critic::dot(th, ps);
-            *m = if held { clamp01(raw) } else { raw };
+        let mut mu = crate::critic::dots(ps, self.theta.c.each_ref());
+        for (m, &held) in mu.iter_mut().zip(in_range) {
+            if held {
+                *m = clamp01(*m);
+            }
         }
         let mut p_true = [0.0f32; AD];
         for (p, th) in p_true.iter_mut().zip(&self.theta.d) {
-            let h0 = crate::critic::dot(&th[0], ps);
-            let h1 = crate::critic::dot(&th[1], ps);
+            let [h0, h1] = crate::critic::dots(ps, th.each_ref());
             *p = sigmoid(h1 - h0);
         }
         PolicyAt { mu, p_true, sigma }
@@ -270,10 +270,12 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
                 for ((th, &k), &held) in self.theta.c.iter_mut().zip(&coef.c).zip(in_range) {
                     // Projection: φ_s ≥ 0, so the step moves this state's θᵀφ_s by the sign
                     // of `g·k`; a step further out of [0, 1] is dropped.
-                    let raw = crate::critic::dot(th, ps);
                     let step = g * k * var;
-                    if held && ((raw >= 1.0 && step > 0.0) || (raw <= 0.0 && step < 0.0)) {
-                        continue;
+                    if held {
+                        let raw = crate::critic::dot(th, ps);
+                        if (raw >= 1.0 && step > 0.0) || (raw <= 0.0 && step < 0.0) {
+                            continue;
+                        }
                     }
                     axpy(th, step, ps);
                 }

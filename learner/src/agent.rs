@@ -67,7 +67,7 @@
 use crate::actor::{Actor, PolicyAt};
 use crate::codec::{Reader, Writer};
 use crate::config::{Advantage, Config, ConfigError, Credit, HyperParameters};
-use crate::critic::{Critic, dot};
+use crate::critic::{Critic, dot, dots};
 use crate::cycle::{CycleCredit, CycleOutcome, Latch};
 use crate::features::Features;
 use crate::io::{Action, Counters, Decision, Observation, Outcome, Rejected, SkipReason};
@@ -320,14 +320,19 @@ impl<
         let pa = self.action_features(&action);
         let mean_pa = self.features.expected_action(&self.expected, &pol);
         let (outcome, u) = self.learn(reward, applied, took_effect, Some((&ps, &pa, &mean_pa)));
-        self.pending = Some(Pending {
+        let next = Pending {
             ps,
             pol,
             mean_pa,
             action,
             pa,
             u,
-        });
+        };
+        // In place when a decision was pending (the common case): no temporary to copy.
+        match &mut self.pending {
+            Some(p) => *p = next,
+            None => self.pending = Some(next),
+        }
         self.counters.decisions += 1;
         Ok(Decision { action, outcome })
     }
@@ -610,23 +615,29 @@ impl<
         let gamma = self.hyper.gamma;
         let (q_prev, v_prev, q_next, v_next) = match next {
             Some((ps_next, pa_next, mean_next)) => {
+                let both;
                 let (u_prev, u_next) = match &prev.u {
-                    Some(u_prev) => (*u_prev, self.critic.project(ps_next)),
-                    None => self.critic.project2(&prev.ps, ps_next),
+                    Some(u_prev) => (u_prev, self.critic.project(ps_next)),
+                    None => {
+                        both = self.critic.project2(&prev.ps, ps_next);
+                        (&both.0, both.1)
+                    }
                 };
-                (
-                    dot(&u_prev, pa_prev),
-                    dot(&u_prev, &prev.mean_pa),
-                    dot(&u_next, pa_next),
-                    dot(&u_next, mean_next),
-                )
+                let [q_prev, v_prev] = dots(u_prev, [pa_prev, &prev.mean_pa]);
+                let [q_next, v_next] = dots(&u_next, [pa_next, mean_next]);
+                (q_prev, v_prev, q_next, v_next)
             }
             None => {
+                let computed;
                 let u_prev = match &prev.u {
-                    Some(u) => *u,
-                    None => self.critic.project(&prev.ps),
+                    Some(u) => u,
+                    None => {
+                        computed = self.critic.project(&prev.ps);
+                        &computed
+                    }
                 };
-                (dot(&u_prev, pa_prev), dot(&u_prev, &prev.mean_pa), 0.0, 0.0)
+                let [q_prev, v_prev] = dots(u_prev, [pa_prev, &prev.mean_pa]);
+                (q_prev, v_prev, 0.0, 0.0)
             }
         };
         let td_error = reward + gamma * q_next - q_prev;
@@ -638,9 +649,13 @@ impl<
         if !(td_error.is_finite() && advantage.is_finite() && step.is_finite()) {
             return (self.skip_non_finite(SkipReason::NonFiniteTdError), None);
         }
+        let terminal;
         let next_ps = match next {
-            Some((ps_next, _, _)) => *ps_next,
-            None => [0.0; FA],
+            Some((ps_next, _, _)) => ps_next,
+            None => {
+                terminal = [0.0; FA];
+                &terminal
+            }
         };
         let mut per_decision = *took_effect;
         for (e, &credit) in per_decision.iter_mut().zip(&self.hyper.credit) {
@@ -652,7 +667,7 @@ impl<
             gamma * self.hyper.lambda,
             step,
             self.hyper.traces,
-            &next_ps,
+            next_ps,
         );
         self.actor.update(
             &prev.ps,

@@ -125,63 +125,26 @@ impl<const FA: usize, const FX: usize> Critic<FA, FX> {
 
     /// `(ωᵀφ_a, ωᵀφ_b)` for two state-feature vectors in one pass over the weights.
     pub(crate) fn project2(&self, pa: &[f32; FA], pb: &[f32; FA]) -> ([f32; FX], [f32; FX]) {
-        let mut ua = [0.0f32; FX];
-        let mut ub = [0.0f32; FX];
-        for_column_blocks::<FX>(|j0, b| match b {
-            8 => self.project2_block::<8>(pa, pb, j0, &mut ua, &mut ub),
-            4 => self.project2_block::<4>(pa, pb, j0, &mut ua, &mut ub),
-            2 => self.project2_block::<2>(pa, pb, j0, &mut ua, &mut ub),
-            _ => self.project2_block::<1>(pa, pb, j0, &mut ua, &mut ub),
-        });
-        (ua, ub)
+        let mut k = Project2 {
+            w: &self.w,
+            pa,
+            pb,
+            ua: [0.0; FX],
+            ub: [0.0; FX],
+        };
+        for_column_blocks::<FX, PROJECT_WIDE>(&mut k);
+        (k.ua, k.ub)
     }
 
     /// `ωᵀφ_s`, so that `Q(s, a) = project(φ_s) · φ_a`.
     pub(crate) fn project(&self, ps: &[f32; FA]) -> [f32; FX] {
-        let mut u = [0.0f32; FX];
-        for_column_blocks::<FX>(|j0, b| match b {
-            8 => self.project_block::<8>(ps, j0, &mut u),
-            4 => self.project_block::<4>(ps, j0, &mut u),
-            2 => self.project_block::<2>(ps, j0, &mut u),
-            _ => self.project_block::<1>(ps, j0, &mut u),
-        });
-        u
-    }
-
-    #[inline(always)]
-    fn project2_block<const B: usize>(
-        &self,
-        pa: &[f32; FA],
-        pb: &[f32; FA],
-        j0: usize,
-        ua: &mut [f32; FX],
-        ub: &mut [f32; FX],
-    ) {
-        let mut acc_a = [0.0f32; B];
-        let mut acc_b = [0.0f32; B];
-        for ((row, &ca), &cb) in self.w.iter().zip(pa).zip(pb) {
-            if let Some(block) = row.get(j0..j0 + B) {
-                for ((a, b), &w) in acc_a.iter_mut().zip(acc_b.iter_mut()).zip(block) {
-                    *a += ca * w;
-                    *b += cb * w;
-                }
-            }
-        }
-        store_block(ua, j0, &acc_a);
-        store_block(ub, j0, &acc_b);
-    }
-
-    #[inline(always)]
-    fn project_block<const B: usize>(&self, ps: &[f32; FA], j0: usize, u: &mut [f32; FX]) {
-        let mut acc = [0.0f32; B];
-        for (row, &c) in self.w.iter().zip(ps) {
-            if let Some(block) = row.get(j0..j0 + B) {
-                for (a, &w) in acc.iter_mut().zip(block) {
-                    *a += c * w;
-                }
-            }
-        }
-        store_block(u, j0, &acc);
+        let mut k = Project {
+            w: &self.w,
+            ps,
+            u: [0.0; FX],
+        };
+        for_column_blocks::<FX, PROJECT_WIDE>(&mut k);
+        k.u
     }
 
     /// Trace update with `φ = φ_s ⊗ φ_a` and decay `γλ`, then `ω ← ω + αδ·e`; returns
@@ -226,19 +189,21 @@ impl<const FA: usize, const FX: usize> Critic<FA, FX> {
         for (r, &c) in rs.iter_mut().zip(ps) {
             *r = c * inv;
         }
-        let mut carry = [0.0f32; FX];
-        let k = UpdateArgs {
-            rs: &rs,
-            pa,
-            step,
-            next_ps,
+        let (w, e_hat) = (&mut self.w, &mut self.e_hat);
+        let carry = match (traces, fast) {
+            (Traces::Accumulating, true) => {
+                Update::<_, _, false, false>::run(w, e_hat, &rs, pa, step, next_ps)
+            }
+            (Traces::Replacing, true) => {
+                Update::<_, _, true, false>::run(w, e_hat, &rs, pa, step, next_ps)
+            }
+            (Traces::Accumulating, false) => {
+                Update::<_, _, false, true>::run(w, e_hat, &rs, pa, step, next_ps)
+            }
+            (Traces::Replacing, false) => {
+                Update::<_, _, true, true>::run(w, e_hat, &rs, pa, step, next_ps)
+            }
         };
-        match (traces, fast) {
-            (Traces::Accumulating, true) => self.update_blocks::<false, false>(&k, &mut carry),
-            (Traces::Replacing, true) => self.update_blocks::<true, false>(&k, &mut carry),
-            (Traces::Accumulating, false) => self.update_blocks::<false, true>(&k, &mut carry),
-            (Traces::Replacing, false) => self.update_blocks::<true, true>(&k, &mut carry),
-        }
         if fast {
             self.w_bound += growth;
         } else {
@@ -250,80 +215,155 @@ impl<const FA: usize, const FX: usize> Critic<FA, FX> {
         }
         carry
     }
+}
 
-    #[inline(always)]
-    fn update_blocks<const REPLACE: bool, const CLAMP: bool>(
-        &mut self,
-        k: &UpdateArgs<'_, FA, FX>,
-        carry: &mut [f32; FX],
-    ) {
-        for_column_blocks::<FX>(|j0, b| match b {
-            8 => self.update_block::<8, REPLACE, CLAMP>(k, j0, carry),
-            4 => self.update_block::<4, REPLACE, CLAMP>(k, j0, carry),
-            2 => self.update_block::<2, REPLACE, CLAMP>(k, j0, carry),
-            _ => self.update_block::<1, REPLACE, CLAMP>(k, j0, carry),
-        });
+/// Widest column block of the projection and of the update: the block's accumulators, and
+/// for the update its action features, stay in registers across all rows, and its
+/// independent lanes hide the latency of the row-by-row sums (16 SSE registers on x86_64).
+const PROJECT_WIDE: usize = 16;
+const UPDATE_WIDE: usize = 16;
+
+/// A pass over all rows of a block of `B` adjacent columns starting at `j0`.
+trait ColumnKernel {
+    fn block<const B: usize>(&mut self, j0: usize);
+}
+
+/// Runs `k` over columns `0..N`: blocks of `WIDE` while they fit, then the remaining
+/// `< WIDE` columns greedily in blocks of 16, 12, 8, 6, 4, 2 and 1, each width at most once
+/// (every remainder below 24 is covered so).
+#[inline(always)]
+fn for_column_blocks<const N: usize, const WIDE: usize>(k: &mut impl ColumnKernel) {
+    let mut j0 = 0;
+    while j0 + WIDE <= N {
+        k.block::<WIDE>(j0);
+        j0 += WIDE;
     }
+    macro_rules! tail {
+        ($($b:literal),*) => {$(
+            if $b < WIDE && j0 + $b <= N {
+                k.block::<$b>(j0);
+                j0 += $b;
+            }
+        )*};
+    }
+    tail!(12, 8, 6, 4, 2, 1);
+    let _ = j0;
+}
 
+/// `u = ωᵀφ_s`.
+struct Project<'a, const FA: usize, const FX: usize> {
+    w: &'a [[f32; FX]; FA],
+    ps: &'a [f32; FA],
+    u: [f32; FX],
+}
+
+impl<const FA: usize, const FX: usize> ColumnKernel for Project<'_, FA, FX> {
     #[inline(always)]
-    fn update_block<const B: usize, const REPLACE: bool, const CLAMP: bool>(
-        &mut self,
-        k: &UpdateArgs<'_, FA, FX>,
-        j0: usize,
-        carry: &mut [f32; FX],
-    ) {
-        let mut f = [0.0f32; B];
-        if let Some(src) = k.pa.get(j0..j0 + B) {
-            f.copy_from_slice(src);
-        }
+    fn block<const B: usize>(&mut self, j0: usize) {
         let mut acc = [0.0f32; B];
-        let rows = self.w.iter_mut().zip(self.e_hat.iter_mut());
-        for (((wrow, erow), &r), &cn) in rows.zip(k.rs).zip(k.next_ps) {
-            let (Some(wb), Some(eb)) = (wrow.get_mut(j0..j0 + B), erow.get_mut(j0..j0 + B)) else {
-                continue;
-            };
-            for (((w, e), &fj), a) in wb.iter_mut().zip(eb.iter_mut()).zip(&f).zip(&mut acc) {
-                let en = if REPLACE { e.max(r * fj) } else { *e + r * fj };
-                *e = en;
-                let wn = *w + k.step * en;
-                let wn = if CLAMP { clamp_weight(wn) } else { wn };
-                *w = wn;
-                *a += cn * wn;
+        for (row, &c) in self.w.iter().zip(self.ps) {
+            if let Some(block) = row.get(j0..j0 + B) {
+                for (a, &w) in acc.iter_mut().zip(block) {
+                    *a += c * w;
+                }
             }
         }
-        store_block(carry, j0, &acc);
+        store_block(&mut self.u, j0, &acc);
     }
 }
 
-/// Arguments of the update kernel.
-struct UpdateArgs<'a, const FA: usize, const FX: usize> {
+/// `(ωᵀφ_a, ωᵀφ_b)`.
+struct Project2<'a, const FA: usize, const FX: usize> {
+    w: &'a [[f32; FX]; FA],
+    pa: &'a [f32; FA],
+    pb: &'a [f32; FA],
+    ua: [f32; FX],
+    ub: [f32; FX],
+}
+
+impl<const FA: usize, const FX: usize> ColumnKernel for Project2<'_, FA, FX> {
+    #[inline(always)]
+    fn block<const B: usize>(&mut self, j0: usize) {
+        let mut acc_a = [0.0f32; B];
+        let mut acc_b = [0.0f32; B];
+        for ((row, &ca), &cb) in self.w.iter().zip(self.pa).zip(self.pb) {
+            if let Some(block) = row.get(j0..j0 + B) {
+                for ((a, b), &w) in acc_a.iter_mut().zip(acc_b.iter_mut()).zip(block) {
+                    *a += ca * w;
+                    *b += cb * w;
+                }
+            }
+        }
+        store_block(&mut self.ua, j0, &acc_a);
+        store_block(&mut self.ub, j0, &acc_b);
+    }
+}
+
+/// The trace and weight update of [`Critic::update`] and the projection of the new weights.
+struct Update<'a, const FA: usize, const FX: usize, const REPLACE: bool, const CLAMP: bool> {
+    w: &'a mut [[f32; FX]; FA],
+    e_hat: &'a mut [[f32; FX]; FA],
     /// `φ_s / scale`.
     rs: &'a [f32; FA],
     pa: &'a [f32; FX],
     /// `αδ · scale`.
     step: f32,
     next_ps: &'a [f32; FA],
+    carry: [f32; FX],
 }
 
-/// Calls `f(j0, width)` over `0..N` in blocks of 8, then 4, 2 and 1 columns.
-#[inline(always)]
-fn for_column_blocks<const N: usize>(mut f: impl FnMut(usize, usize)) {
-    let mut j0 = 0;
-    while j0 + 8 <= N {
-        f(j0, 8);
-        j0 += 8;
+impl<'a, const FA: usize, const FX: usize, const REPLACE: bool, const CLAMP: bool>
+    Update<'a, FA, FX, REPLACE, CLAMP>
+{
+    #[inline(always)]
+    fn run(
+        w: &'a mut [[f32; FX]; FA],
+        e_hat: &'a mut [[f32; FX]; FA],
+        rs: &'a [f32; FA],
+        pa: &'a [f32; FX],
+        step: f32,
+        next_ps: &'a [f32; FA],
+    ) -> [f32; FX] {
+        let mut k = Self {
+            w,
+            e_hat,
+            rs,
+            pa,
+            step,
+            next_ps,
+            carry: [0.0; FX],
+        };
+        for_column_blocks::<FX, UPDATE_WIDE>(&mut k);
+        k.carry
     }
-    if j0 + 4 <= N {
-        f(j0, 4);
-        j0 += 4;
-    }
-    if j0 + 2 <= N {
-        f(j0, 2);
-        j0 += 2;
-    }
-    while j0 < N {
-        f(j0, 1);
-        j0 += 1;
+}
+
+impl<const FA: usize, const FX: usize, const REPLACE: bool, const CLAMP: bool> ColumnKernel
+    for Update<'_, FA, FX, REPLACE, CLAMP>
+{
+    #[inline(always)]
+    fn block<const B: usize>(&mut self, j0: usize) {
+        let mut f = [0.0f32; B];
+        if let Some(src) = self.pa.get(j0..j0 + B) {
+            f.copy_from_slice(src);
+        }
+        let step = self.step;
+        let mut acc = [0.0f32; B];
+        let rows = self.w.iter_mut().zip(self.e_hat.iter_mut());
+        for (((wrow, erow), &r), &cn) in rows.zip(self.rs).zip(self.next_ps) {
+            let (Some(wb), Some(eb)) = (wrow.get_mut(j0..j0 + B), erow.get_mut(j0..j0 + B)) else {
+                continue;
+            };
+            for (((w, e), &fj), a) in wb.iter_mut().zip(eb.iter_mut()).zip(&f).zip(&mut acc) {
+                let en = if REPLACE { e.max(r * fj) } else { *e + r * fj };
+                *e = en;
+                let wn = *w + step * en;
+                let wn = if CLAMP { clamp_weight(wn) } else { wn };
+                *w = wn;
+                *a += cn * wn;
+            }
+        }
+        store_block(&mut self.carry, j0, &acc);
     }
 }
 
@@ -343,17 +383,39 @@ pub(crate) fn clamp_weight(w: f32) -> f32 {
 /// `a · b` with four partial sums (short vectors; order fixed, so results are reproducible).
 #[inline]
 pub(crate) fn dot<const N: usize>(a: &[f32; N], b: &[f32; N]) -> f32 {
-    let mut s = [0.0f32; 4];
-    let mut ca = a.chunks_exact(4);
-    let mut cb = b.chunks_exact(4);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        for k in 0..4 {
-            s[k] += x[k] * y[k];
+    let [d] = dots(a, [b]);
+    d
+}
+
+/// `[a · b_k]` for every `b_k`, in one pass over `a`: each is summed exactly as [`dot`] sums
+/// it (four partial sums over chunks of four, then the rest), so bit-identical to `K` calls
+/// of it, but the `K` sums are independent and do not wait for each other.
+#[inline]
+pub(crate) fn dots<const N: usize, const K: usize>(a: &[f32; N], b: [&[f32; N]; K]) -> [f32; K] {
+    let mut s = [[0.0f32; 4]; K];
+    let mut c = 0;
+    while c + 4 <= N {
+        if let Some(Ok(x)) = a.get(c..c + 4).map(<&[f32; 4]>::try_from) {
+            for (sk, bk) in s.iter_mut().zip(b) {
+                if let Some(Ok(y)) = bk.get(c..c + 4).map(<&[f32; 4]>::try_from) {
+                    for l in 0..4 {
+                        sk[l] += x[l] * y[l];
+                    }
+                }
+            }
         }
+        c += 4;
     }
-    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        t += x * y;
+    let tail = N - N % 4;
+    let mut out = [0.0f32; K];
+    for ((o, sk), bk) in out.iter_mut().zip(&s).zip(b) {
+        let mut t = (sk[0] + sk[1]) + (sk[2] + sk[3]);
+        if let (Some(xa), Some(xb)) = (a.get(tail..), bk.get(tail..)) {
+            for (x, y) in xa.iter().zip(xb) {
+                t += x * y;
+            }
+        }
+        *o = t;
     }
-    t
+    out
 }
