@@ -320,18 +320,27 @@ impl<
         let pa = self.action_features(&action);
         let mean_pa = self.features.expected_action(&self.expected, &pol);
         let (outcome, u) = self.learn(reward, applied, took_effect, Some((&ps, &pa, &mean_pa)));
-        let next = Pending {
-            ps,
-            pol,
-            mean_pa,
-            action,
-            pa,
-            u,
-        };
-        // In place when a decision was pending (the common case): no temporary to copy.
+        // Field by field into the pending slot when a decision was pending (the common
+        // case), so the whole record is not assembled first and then copied again.
         match &mut self.pending {
-            Some(p) => *p = next,
-            None => self.pending = Some(next),
+            Some(p) => {
+                p.ps = ps;
+                p.pol = pol;
+                p.mean_pa = mean_pa;
+                p.action = action;
+                p.pa = pa;
+                p.u = u;
+            }
+            None => {
+                self.pending = Some(Pending {
+                    ps,
+                    pol,
+                    mean_pa,
+                    action,
+                    pa,
+                    u,
+                })
+            }
         }
         self.counters.decisions += 1;
         Ok(Decision { action, outcome })
