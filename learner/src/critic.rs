@@ -194,19 +194,17 @@ impl<const FA: usize, const FX: usize> Critic<FA, FX> {
             *r = c * inv;
         }
         let (w, e_hat) = (&mut self.w, &mut self.e_hat);
+        let args = UpdateArgs {
+            rs: &rs,
+            pa,
+            step,
+            next_ps,
+        };
         let carry = match (traces, fast) {
-            (Traces::Accumulating, true) => {
-                Update::<_, _, false, false>::run(w, e_hat, &rs, pa, step, next_ps)
-            }
-            (Traces::Replacing, true) => {
-                Update::<_, _, true, false>::run(w, e_hat, &rs, pa, step, next_ps)
-            }
-            (Traces::Accumulating, false) => {
-                Update::<_, _, false, true>::run(w, e_hat, &rs, pa, step, next_ps)
-            }
-            (Traces::Replacing, false) => {
-                Update::<_, _, true, true>::run(w, e_hat, &rs, pa, step, next_ps)
-            }
+            (Traces::Accumulating, true) => Update::<_, _, false, false>::run(w, e_hat, args),
+            (Traces::Replacing, true) => Update::<_, _, true, false>::run(w, e_hat, args),
+            (Traces::Accumulating, false) => Update::<_, _, false, true>::run(w, e_hat, args),
+            (Traces::Replacing, false) => Update::<_, _, true, true>::run(w, e_hat, args),
         };
         if fast {
             self.w_bound += growth;
@@ -308,38 +306,39 @@ impl<const FA: usize, const FX: usize> ColumnKernel for Project2<'_, FA, FX> {
     }
 }
 
-/// The trace and weight update of [`Critic::update`] and the projection of the new weights.
-struct Update<'a, const FA: usize, const FX: usize, const REPLACE: bool, const CLAMP: bool> {
-    w: &'a mut [[f32; FX]; FA],
-    e_hat: &'a mut [[f32; FX]; FA],
+/// What the update pass reads besides the weights and traces.
+#[derive(Clone, Copy)]
+struct UpdateArgs<'a, const FA: usize, const FX: usize> {
     /// `φ_s / scale`.
     rs: &'a [f32; FA],
     pa: &'a [f32; FX],
     /// `αδ · scale`.
     step: f32,
     next_ps: &'a [f32; FA],
+}
+
+/// The trace and weight update of [`Critic::update`] and the projection of the new weights.
+struct Update<'a, const FA: usize, const FX: usize, const REPLACE: bool, const CLAMP: bool> {
+    w: &'a mut [[f32; FX]; FA],
+    e_hat: &'a mut [[f32; FX]; FA],
+    args: UpdateArgs<'a, FA, FX>,
     carry: [f32; FX],
 }
 
 impl<'a, const FA: usize, const FX: usize, const REPLACE: bool, const CLAMP: bool>
     Update<'a, FA, FX, REPLACE, CLAMP>
 {
+    /// Runs the pass over all columns; returns `ω_newᵀ next_ps`.
     #[inline(always)]
     fn run(
         w: &'a mut [[f32; FX]; FA],
         e_hat: &'a mut [[f32; FX]; FA],
-        rs: &'a [f32; FA],
-        pa: &'a [f32; FX],
-        step: f32,
-        next_ps: &'a [f32; FA],
+        args: UpdateArgs<'a, FA, FX>,
     ) -> [f32; FX] {
         let mut k = Self {
             w,
             e_hat,
-            rs,
-            pa,
-            step,
-            next_ps,
+            args,
             carry: [0.0; FX],
         };
         for_column_blocks::<FX>(&mut k);
@@ -353,13 +352,18 @@ impl<const FA: usize, const FX: usize, const REPLACE: bool, const CLAMP: bool> C
     #[inline(always)]
     fn block<const B: usize>(&mut self, j0: usize) {
         let mut f = [0.0f32; B];
-        if let Some(src) = self.pa.get(j0..j0 + B) {
+        let UpdateArgs {
+            rs,
+            pa,
+            step,
+            next_ps,
+        } = self.args;
+        if let Some(src) = pa.get(j0..j0 + B) {
             f.copy_from_slice(src);
         }
-        let step = self.step;
         let mut acc = [0.0f32; B];
         let rows = self.w.iter_mut().zip(self.e_hat.iter_mut());
-        for (((wrow, erow), &r), &cn) in rows.zip(self.rs).zip(self.next_ps) {
+        for (((wrow, erow), &r), &cn) in rows.zip(rs).zip(next_ps) {
             let (Some(wb), Some(eb)) = (wrow.get_mut(j0..j0 + B), erow.get_mut(j0..j0 + B)) else {
                 continue;
             };
