@@ -320,28 +320,15 @@ impl<
         let pa = self.action_features(&action);
         let mean_pa = self.features.expected_action(&self.expected, &pol);
         let (outcome, u) = self.learn(reward, applied, took_effect, Some((&ps, &pa, &mean_pa)));
-        // Field by field into the pending slot when a decision was pending (the common
-        // case), so the whole record is not assembled first and then copied again.
-        match &mut self.pending {
-            Some(p) => {
-                p.ps = ps;
-                p.pol = pol;
-                p.mean_pa = mean_pa;
-                p.action = action;
-                p.pa = pa;
-                p.u = u;
-            }
-            None => {
-                self.pending = Some(Pending {
-                    ps,
-                    pol,
-                    mean_pa,
-                    action,
-                    pa,
-                    u,
-                })
-            }
-        }
+        // Field by field into the pending slot, so the record is not assembled first and
+        // then copied again.
+        let p = self.pending.get_or_insert(Pending::NONE);
+        p.ps = ps;
+        p.pol = pol;
+        p.mean_pa = mean_pa;
+        p.action = action;
+        p.pa = pa;
+        p.u = u;
         self.counters.decisions += 1;
         Ok(Decision { action, outcome })
     }
