@@ -222,7 +222,8 @@ impl<const FA: usize, const FX: usize> Critic<FA, FX> {
 /// Widest column block of the projection and of the update: the block's accumulators (and
 /// for the update its action features) stay in registers across all rows, and its four
 /// independent SSE lanes of sums hide the latency of the row-by-row additions. Measured on
-/// x86_64 at the paper's size (54 columns): 16 beats 8 (the previous width), 18, 24 and 54.
+/// x86_64 at the paper's size (54 columns): 16 beats 8 (the previous width), 18 and 54, and
+/// 24 is no better.
 const WIDE: usize = 16;
 
 /// A pass over all rows of a block of `B` adjacent columns starting at `j0`.
