@@ -11,8 +11,8 @@ It is a timing reference, not a bit-exact twin: the Rust learner tabulates the p
 RBF factors, scales its traces and draws its own random numbers.
 
 Run (from the repository root):
-    python3 -m venv .venv-ref && .venv-ref/bin/pip install numpy
-    .venv-ref/bin/python learner/benches/reference_step.py
+    python3 -m venv target/venv-ref && target/venv-ref/bin/pip install numpy   # target/ is ignored by git
+    target/venv-ref/bin/python learner/benches/reference_step.py
 It prints the median time of one step (wall and thread CPU) over batches of steps, on the
 bench's cycle of 64 observations, after 10 000 warm-up steps.
 """
