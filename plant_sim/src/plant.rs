@@ -269,6 +269,8 @@ pub struct Plant {
 
     initial_l: f64,
     meters: Meters,
+    /// Energy (J, as the scenario counts it) each vacuum pump has drawn since switch-on.
+    pump_cycle_j: [f64; 2],
     count_air: bool,
     belt_cannot_stop: bool,
 }
@@ -363,6 +365,7 @@ impl Plant {
             vibration_on_now: false,
             initial_l: 0.0,
             meters: Meters::default(),
+            pump_cycle_j: [0.0; 2],
             count_air: scenario.count_air,
             belt_cannot_stop: scenario.faults.belt_conveyor_cannot_stop,
         };
@@ -428,6 +431,13 @@ impl Plant {
     /// Total energy (J) as the scenario counts it ([`Meters::total_j`] with its `count_air`).
     pub fn total_j(&self) -> f64 {
         self.meters.total_j(self.count_air)
+    }
+
+    /// Energy (J, electrical plus air when the scenario counts it) each vacuum pump has drawn
+    /// since it was switched on; 0 for a pump that is off. With [`VacuumPump::cycle_conveyed_l`]
+    /// it is the cycle in progress: evaluation only (an energy account valuing it at cost).
+    pub fn pump_cycle_energy_j(&self) -> [f64; 2] {
+        self.pump_cycle_j
     }
 
     /// Material in the plant at time 0 (L).
@@ -749,6 +759,31 @@ impl Plant {
             .air_j
             .add_scaled(&air_nm3_per_h, dt / 3600.0 * p.air_j_per_nm3());
         self.power_now = power;
+        let count_air = self.count_air;
+        let air_w = |nm3_per_h: f64| {
+            if count_air {
+                nm3_per_h / 3600.0 * p.air_j_per_nm3()
+            } else {
+                0.0
+            }
+        };
+        for (k, on, w, air) in [
+            (
+                0,
+                c.vacuum_pump_1_on,
+                power.vacuum_pump_1,
+                air_nm3_per_h.vacuum_pump_1,
+            ),
+            (
+                1,
+                c.vacuum_pump_2_on,
+                power.vacuum_pump_2,
+                air_nm3_per_h.vacuum_pump_2,
+            ),
+        ] {
+            let j = &mut self.pump_cycle_j[k];
+            *j = if on { *j + (w + air_w(air)) * dt } else { 0.0 };
+        }
 
         self.steps += 1;
         self.draw_noise();

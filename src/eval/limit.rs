@@ -5,10 +5,18 @@
 //! its best specific energy, summed as eq. 34 sums the stages' energies, for the scenario's
 //! kind of vacuum pump); here it is only evaluated at the right plant, pump model and demand.
 //! Evaluation only: no controller is told it.
+//!
+//! A scenario whose plant or demand changes (a `[[change]]`, a demand schedule) is a sequence
+//! of [`Segment`]s, each with constant parameters and demand; the limit of a window over
+//! several of them is the demand-weighted, time-integrated bound
+//! `∫ L(t)·q(t) dt / ∫ q(t) dt` ([`window_limit_j_per_l`]), since each litre must be moved at
+//! the best specific energy of the plant in force when it is delivered (the rotary feeder's
+//! J/L depends on the demand; a change moves every stage's). How stock carried across a
+//! boundary is valued is [`super::ledger`]'s part.
 
 use plant_sim::params::Params;
 use plant_sim::plant::{EnergyLimit, PumpCurve, PumpModel, energy_limit_for};
-use plant_sim::scenario::Scenario;
+use plant_sim::scenario::{Demand, Scenario};
 
 /// A plant and its demand at one time of a scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,6 +79,102 @@ impl OperatingPoint {
             }
             PumpModel::Direct => self.limit(count_air).total_j_per_l(),
         }
+    }
+}
+
+/// A stretch of plant time with constant parameters and demand.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    /// Plant time (s) at which it begins: the start of the first integration step at or after
+    /// its change or schedule point, as the simulator applies them.
+    pub from_s: f64,
+    /// The plant and demand throughout.
+    pub point: OperatingPoint,
+}
+
+/// The plant time at which the simulator applies something due at `at_s`: the start of the
+/// first step beginning at or after it (`plant_sim::plant::Plant` rounds the same way).
+fn applied_at(at_s: f64, step_s: f64) -> f64 {
+    (at_s / step_s - 1e-9).ceil().max(0.0) * step_s
+}
+
+impl Segment {
+    /// The segments of a scenario in time order, the first from time 0: a new one at every
+    /// `[[change]]` and every demand schedule point (before the first point the demand is 0).
+    pub fn of(s: &Scenario) -> Vec<Segment> {
+        let step = s.params.step_s;
+        let changes: Vec<f64> = s.changes.iter().map(|c| applied_at(c.at_s, step)).collect();
+        let points: Vec<f64> = match &s.demand {
+            Demand::Constant(_) => Vec::new(),
+            Demand::Schedule(p) => p.iter().map(|p| applied_at(p.from_s, step)).collect(),
+        };
+        let mut starts: Vec<f64> = std::iter::once(0.0)
+            .chain(changes.iter().copied())
+            .chain(points.iter().copied())
+            .collect();
+        starts.sort_by(f64::total_cmp);
+        starts.dedup();
+        starts
+            .into_iter()
+            .map(|from_s| {
+                let mut params = s.params;
+                for (c, &at) in s.changes.iter().zip(&changes) {
+                    if at <= from_s {
+                        c.params.apply(&mut params);
+                    }
+                }
+                params.step_s = step;
+                let demand = match &s.demand {
+                    Demand::Constant(q) => *q,
+                    Demand::Schedule(p) => p
+                        .iter()
+                        .zip(&points)
+                        .take_while(|(_, at)| **at <= from_s)
+                        .last()
+                        .map_or(0.0, |(p, _)| p.l_per_s),
+                };
+                Segment {
+                    from_s,
+                    point: OperatingPoint {
+                        params,
+                        demand_l_per_s: demand * params.demand_factor,
+                        pump_model: s.pump_model,
+                    },
+                }
+            })
+            .collect()
+    }
+}
+
+/// Each segment of `segments` overlapping the plant time `from_s..to_s`, with the litres it
+/// demands there (the demand capped at what the rotary feeder can deliver).
+fn demanded(segments: &[Segment], from_s: f64, to_s: f64) -> impl Iterator<Item = (&Segment, f64)> {
+    segments.iter().enumerate().filter_map(move |(i, seg)| {
+        let end = segments.get(i + 1).map_or(f64::INFINITY, |n| n.from_s);
+        let overlap = end.min(to_s) - seg.from_s.max(from_s);
+        let p = &seg.point.params;
+        let q_max = p.rotary_feeder_max_rpm * p.rotary_feeder_l_per_s_per_rpm;
+        let litres = seg.point.demand_l_per_s.clamp(0.0, q_max) * overlap;
+        (overlap > 0.0 && litres > 0.0).then_some((seg, litres))
+    })
+}
+
+/// The litres demanded over the plant time `from_s..to_s` of `segments`.
+pub fn demanded_l(segments: &[Segment], from_s: f64, to_s: f64) -> f64 {
+    demanded(segments, from_s, to_s).map(|(_, l)| l).sum()
+}
+
+/// The energy limit (J/L) of the plant time `from_s..to_s` of `segments`
+/// ([`Segment::of`]): each segment's limit weighted by the litres it demands there
+/// (`∫ L·q dt / ∫ q dt`). `NaN` when nothing is demanded.
+pub fn window_limit_j_per_l(segments: &[Segment], from_s: f64, to_s: f64, count_air: bool) -> f64 {
+    let (energy, litres) = demanded(segments, from_s, to_s).fold((0.0, 0.0), |(e, v), (seg, l)| {
+        (e + seg.point.limit(count_air).total_j_per_l() * l, v + l)
+    });
+    if litres > 0.0 {
+        energy / litres
+    } else {
+        f64::NAN
     }
 }
 

@@ -3,7 +3,11 @@
 //!
 //! - [`limit`]: the plant and demand at a time of a scenario ([`OperatingPoint`]), its
 //!   energy limit (eq. 34 over the stages of eq. 31–33) and the limit attainable within the
-//!   priming setpoint ranges.
+//!   priming setpoint ranges; a scenario's [`Segment`]s and the time-integrated limit of a
+//!   window over them.
+//! - [`ledger`]: a run's account against the simulator's truth, episode by episode: the stock
+//!   correction and the limit of the litres delivered, right across changes of the plant and
+//!   the demand, with the argument why no controller can measure below it.
 //! - [`stock`]: each stage's best specific energy ([`StageValues`]) and the energy embodied
 //!   in the material held in the plant ([`Stock`]), from the simulator's ground truth or from
 //!   the level sensors of the scan's image ([`SensedStock`]).
@@ -24,12 +28,16 @@
 //!
 //! Everything here is a pure function of its inputs; nothing panics.
 
+pub mod ledger;
 pub mod limit;
 pub mod stock;
 pub mod window;
 
-pub use limit::{OperatingPoint, attainable_limit_j_per_l};
-pub use stock::{MissingSignal, SensedStock, StageValues, Stock};
+pub use ledger::{EpisodeAccount, Ledger, Sample};
+pub use limit::{
+    OperatingPoint, Segment, attainable_limit_j_per_l, demanded_l, window_limit_j_per_l,
+};
+pub use stock::{MissingSignal, PumpCycle, SensedStock, StageValues, Stock};
 pub use window::{
     Stat, WindowMeans, holds_from, j_per_l, mean, rolling_j_per_l, tail, trailing_means,
 };

@@ -5,12 +5,25 @@
 //! stages. The change of this value over a window is what a controller drew from (or left
 //! in) the plant on top of its metered energy.
 //!
+//! A vacuum pump's cycle in progress is valued *at cost*: what it has conveyed so far carries
+//! the stages upstream at their best plus the energy the pump has drawn since switch-on
+//! ([`PumpCycle`]), not the pump's best J/L. Why: a cycle's energy per litre only reaches the
+//! pump's best at the end of a full cycle (the evacuation is paid first, the rising flow
+//! pays back later, [`plant_sim::plant::PumpCurve`]), so a window that opens in the middle
+//! of a cycle would otherwise get the cheap end of that cycle without its evacuation, and a
+//! fixed program could measure below the energy limit (by up to 0.5 kJ for pump 1 and
+//! 1.3 kJ for pump 2 per window end, nominally). With the cycle at cost, each pump's
+//! energy in any window is at least its best J/L times the litres it moved plus the change
+//! of `energy − best·conveyed` of its cycle in progress (that term is ≥ 0 during a cycle and
+//! a discharge only drops it to 0), which is what makes the corrected figure a bound
+//! ([`super::ledger`] has the whole argument).
+//!
 //! Two views of the stock: the simulator's ground truth ([`Stock`] built from its
 //! inventory; `ecoscan train`), and what the level sensors of the scan's image show
 //! ([`SensedStock`]; the demo over Modbus TCP, which cannot see the vacuum pumps' own
 //! containers: [`Stock::pump_containers_full`] bounds that blind spot).
 
-use plant_sim::plant::{EnergyLimit, Inventory};
+use plant_sim::plant::{EnergyLimit, Inventory, Plant};
 use runtime::control::PlantConstants;
 use runtime::image::Image;
 use runtime::io_map::{IoMap, SignalId};
@@ -41,6 +54,16 @@ impl StageValues {
     }
 }
 
+/// A vacuum pump's cycle in progress (the simulator's ground truth; zero when the pump is
+/// off or not seen).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct PumpCycle {
+    /// Energy the pump has drawn since switch-on, as the scenario counts it (kJ).
+    pub energy_kj: f64,
+    /// Litres it has drawn from its mini hopper since switch-on (L).
+    pub conveyed_l: f64,
+}
+
 /// Litres held per storage stage, at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Stock {
@@ -52,18 +75,41 @@ pub struct Stock {
     pub mini_hopper_2_l: f64,
     /// Vacuum pump 2's container plus dosing buffer 3 (L).
     pub buffer_3_l: f64,
+    /// Vacuum pump 1's cycle in progress.
+    pub vacuum_pump_1_cycle: PumpCycle,
+    /// Vacuum pump 2's cycle in progress.
+    pub vacuum_pump_2_cycle: PumpCycle,
 }
 
 impl Stock {
     /// The simulator's ground truth: each pump's container counts with the storage it
-    /// discharges into.
-    pub fn of_inventory(i: &Inventory) -> Stock {
+    /// discharges into, and its cycles in progress at cost.
+    pub fn of_inventory(i: &Inventory, cycles: [PumpCycle; 2]) -> Stock {
         Stock {
             mini_hopper_1_l: i.mini_hopper_1_l,
             buffer_2_l: i.buffer_2_l + i.vacuum_pump_1_l,
             mini_hopper_2_l: i.mini_hopper_2_l,
             buffer_3_l: i.buffer_3_l + i.vacuum_pump_2_l,
+            vacuum_pump_1_cycle: cycles[0],
+            vacuum_pump_2_cycle: cycles[1],
         }
+    }
+
+    /// The simulator's ground truth of `plant` now.
+    pub fn of_plant(plant: &Plant) -> Stock {
+        let (p1, p2) = plant.pumps();
+        let j = plant.pump_cycle_energy_j();
+        let cycle = |energy_j: f64, conveyed_l: f64| PumpCycle {
+            energy_kj: energy_j / 1000.0,
+            conveyed_l,
+        };
+        Stock::of_inventory(
+            &plant.inventory(),
+            [
+                cycle(j[0], p1.cycle_conveyed_l),
+                cycle(j[1], p2.cycle_conveyed_l),
+            ],
+        )
     }
 
     /// Both vacuum pumps' containers full and nothing else: the most stock the level sensors
@@ -77,7 +123,9 @@ impl Stock {
     }
 
     /// The energy embodied in this stock (kJ): each storage's litres at the summed values of
-    /// the stages upstream of it.
+    /// the stages upstream of it, and each pump's cycle in progress at cost (its litres
+    /// counted in the storage below at the pump's best, that best replaced by the energy
+    /// drawn).
     pub fn embodied_kj(&self, v: &StageValues) -> f64 {
         let (belt, p1, vib, p2) = (
             v.belt_conveyor,
@@ -85,11 +133,14 @@ impl Stock {
             v.vibration_conveyor,
             v.vacuum_pump_2,
         );
+        let at_cost = |c: &PumpCycle, best: f64| c.energy_kj - c.conveyed_l * best / 1000.0;
         (self.mini_hopper_1_l * belt
             + self.buffer_2_l * (belt + p1)
             + self.mini_hopper_2_l * (belt + p1 + vib)
             + self.buffer_3_l * (belt + p1 + vib + p2))
             / 1000.0
+            + at_cost(&self.vacuum_pump_1_cycle, p1)
+            + at_cost(&self.vacuum_pump_2_cycle, p2)
     }
 }
 
@@ -152,6 +203,7 @@ impl SensedStock {
             buffer_2_l: level(self.buffer_2, p.buffer_volume_l),
             mini_hopper_2_l: level(self.mini_hopper_2, p.mini_hopper_volume_l),
             buffer_3_l: image.value(self.buffer_3_weight).unwrap_or(0.0) / p.bulk_density_kg_per_l,
+            ..Stock::default()
         }
     }
 }
@@ -209,8 +261,33 @@ mod tests {
                     buffer_2_l: 3.0,
                     mini_hopper_2_l: 0.5,
                     buffer_3_l: 10.0,
+                    ..Stock::default()
                 },
                 0.2 + 3.3 + 0.555 + 31.1,
+            ),
+            // A cycle in progress at cost: 0.5 L conveyed by pump 1 for 0.8 kJ carries the
+            // belt (0.05 kJ) and 0.8 kJ, not pump 1's best (0.5 kJ): 1.1·0.5 − 0.5 + 0.8.
+            (
+                Stock {
+                    buffer_2_l: 0.5,
+                    vacuum_pump_1_cycle: PumpCycle {
+                        energy_kj: 0.8,
+                        conveyed_l: 0.5,
+                    },
+                    ..Stock::default()
+                },
+                0.85,
+            ),
+            // Pump 2 evacuating: energy drawn, nothing conveyed yet.
+            (
+                Stock {
+                    vacuum_pump_2_cycle: PumpCycle {
+                        energy_kj: 0.25,
+                        conveyed_l: 0.0,
+                    },
+                    ..Stock::default()
+                },
+                0.25,
             ),
         ];
         for (stock, kj) in cases {
@@ -230,7 +307,7 @@ mod tests {
             vacuum_pump_2_l: 0.5,
             ..Inventory::default()
         };
-        let s = Stock::of_inventory(&inventory);
+        let s = Stock::of_inventory(&inventory, [PumpCycle::default(); 2]);
         assert_eq!(
             s,
             Stock {
@@ -238,6 +315,7 @@ mod tests {
                 buffer_2_l: 2.25,
                 mini_hopper_2_l: 3.0,
                 buffer_3_l: 4.5,
+                ..Stock::default()
             }
         );
         let plant = PlantConstants::default();

@@ -17,7 +17,6 @@ use serde::Serialize;
 
 use super::sim::{self, RunRows};
 use super::{TrainOptions, retain_kind, retain_path, scan_config};
-use crate::eval::{OperatingPoint, StageValues, Stock};
 
 /// One episode of one controller and seed, as written to `episodes.csv`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -34,6 +33,9 @@ pub struct EpisodeLine {
     pub supply_energy_kj: f64,
     /// Energy corrected for the change of stock (kJ).
     pub energy_corrected_kj: f64,
+    /// The energy limit of the litres delivered in the episode, at the plant and demand in
+    /// force as they were delivered (kJ; the simulator's truth).
+    pub limit_kj: f64,
     /// Volume delivered (L).
     pub volume_l: f64,
     /// Reward of eq. 35 (runtime's weights) over the episode.
@@ -64,23 +66,14 @@ pub struct JobResult {
 }
 
 /// The lines of one job's rows, episodes numbered from `first + 1`.
-fn lines_of(
-    controller: &'static str,
-    seed: u32,
-    first: u32,
-    rows: &RunRows,
-    values: StageValues,
-) -> Vec<EpisodeLine> {
-    let mut before: Stock = rows.stock_start;
+fn lines_of(controller: &'static str, seed: u32, first: u32, rows: &RunRows) -> Vec<EpisodeLine> {
     let mut cycles_before = [(0u64, 0.0f64); 2];
     rows.episodes
         .iter()
         .enumerate()
         .map(|(i, row)| {
             let r = &row.record;
-            let corrected = r.energy_total_kj + before.embodied_kj(&values)
-                - row.stock_end.embodied_kj(&values);
-            before = row.stock_end;
+            let corrected = r.energy_total_kj + row.account.correction_kj;
             let mut pump_cycles = [0u64; 2];
             let mut pump_on_s = [0.0f64; 2];
             for (k, (&(n, t), &(n0, t0))) in
@@ -97,6 +90,7 @@ fn lines_of(
                 energy_kj: r.energy_total_kj,
                 supply_energy_kj: r.energy_kj,
                 energy_corrected_kj: corrected,
+                limit_kj: row.account.limit_kj,
                 volume_l: r.volume_l,
                 reward: r.reward,
                 spill_l: r.spill_l,
@@ -117,8 +111,6 @@ pub fn run_jobs(map: &IoMap, o: &TrainOptions) -> anyhow::Result<Vec<JobResult>>
     let mut scenario = o.scenario.scenario.clone();
     scenario.params.step_s = o.config.scan.device_step_s;
     let cfg = scan_config(&o.config, map);
-    // Stock is valued at the plant of time 0 throughout (a drift does not revalue it).
-    let values = StageValues::of(&OperatingPoint::initial(&scenario).limit(scenario.count_air));
     let jobs: Vec<(ControllerKind, u32)> = ControllerKind::ALL
         .into_iter()
         .flat_map(|c| (0..o.seeds).map(move |s| (c, s)))
@@ -153,7 +145,7 @@ pub fn run_jobs(map: &IoMap, o: &TrainOptions) -> anyhow::Result<Vec<JobResult>>
                     let Some(&(controller, seed)) = jobs.get(i) else {
                         break;
                     };
-                    let r = run_job(map, o, &scenario, &cfg, controller, seed, values, &bar);
+                    let r = run_job(map, o, &scenario, &cfg, controller, seed, &bar);
                     if let Ok(mut all) = results.lock() {
                         all[i] = Some(r);
                     }
@@ -170,7 +162,6 @@ pub fn run_jobs(map: &IoMap, o: &TrainOptions) -> anyhow::Result<Vec<JobResult>>
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
 fn run_job(
     map: &IoMap,
     o: &TrainOptions,
@@ -178,7 +169,6 @@ fn run_job(
     cfg: &ScanConfig,
     kind: ControllerKind,
     seed: u32,
-    values: StageValues,
     bar: &indicatif::ProgressBar,
 ) -> anyhow::Result<JobResult> {
     let mut sc = scenario.clone();
@@ -194,7 +184,7 @@ fn run_job(
         return Ok(JobResult {
             controller,
             seed,
-            lines: lines_of(controller, seed, 0, &rows, values),
+            lines: lines_of(controller, seed, 0, &rows),
             first_episode: 0,
         });
     }
@@ -253,7 +243,7 @@ fn run_job(
     Ok(JobResult {
         controller,
         seed,
-        lines: lines_of(controller, seed, first, &rows, values),
+        lines: lines_of(controller, seed, first, &rows),
         first_episode: first,
     })
 }
@@ -297,19 +287,20 @@ fn mean_on(l: &EpisodeLine, pump: usize) -> String {
 pub fn write_csv(path: &Path, results: &[JobResult]) -> anyhow::Result<()> {
     use std::fmt::Write as _;
     let mut s = String::from(
-        "controller,seed,episode,energy_kj,supply_energy_kj,energy_corrected_kj,volume_l,reward,spill_l,shortfall_l,vacuum_pump_1_cycles,vacuum_pump_1_mean_on_s,vacuum_pump_2_cycles,vacuum_pump_2_mean_on_s,energy_belt_conveyor_kj,energy_vibration_conveyor_kj,energy_vacuum_pump_1_kj,energy_vacuum_pump_2_kj,energy_rotary_feeder_kj\n",
+        "controller,seed,episode,energy_kj,supply_energy_kj,energy_corrected_kj,limit_kj,volume_l,reward,spill_l,shortfall_l,vacuum_pump_1_cycles,vacuum_pump_1_mean_on_s,vacuum_pump_2_cycles,vacuum_pump_2_mean_on_s,energy_belt_conveyor_kj,energy_vibration_conveyor_kj,energy_vacuum_pump_1_kj,energy_vacuum_pump_2_kj,energy_rotary_feeder_kj\n",
     );
     for j in results {
         for l in &j.lines {
             let _ = writeln!(
                 s,
-                "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6}",
                 l.controller,
                 l.seed,
                 l.episode,
                 l.energy_kj,
                 l.supply_energy_kj,
                 l.energy_corrected_kj,
+                l.limit_kj,
                 l.volume_l,
                 l.reward,
                 l.spill_l,

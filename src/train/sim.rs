@@ -2,9 +2,10 @@
 //!
 //! The run goes through the runtime's own [`Scanner`] (decoding, control program, interlocks,
 //! episode accounting) with [`InProcess`] as the transport, exactly as `ecoscan run` does
-//! over Modbus TCP; only the transport and the clock differ. At every episode boundary the
-//! plant's inventory is sampled as well (the simulator's ground truth, not a PLC input), so
-//! the evaluation can account for material drawn from or left in the buffers.
+//! over Modbus TCP; only the transport and the clock differ. After every scan the plant's
+//! ground truth (stock, cycles in progress, litres delivered; not a PLC input) is sampled
+//! into a [`Ledger`], so the evaluation can account for material drawn from or left in the
+//! buffers and for the limit of each episode's litres as the plant and the demand change.
 
 use anyhow::Context as _;
 use plant_sim::device::{ClockMode, Device, DeviceConfig};
@@ -16,15 +17,15 @@ use runtime::scan::{ScanConfig, Scanner};
 use runtime::transport::Transport;
 
 use crate::cosim::InProcess;
-use crate::eval::Stock;
+use crate::eval::{EpisodeAccount, Ledger, Sample, Segment, Stock};
 
-/// One episode with the stock at its end.
+/// One episode with its account against the ground truth.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeRow {
     /// The runtime's record of the episode.
     pub record: EpisodeRecord,
-    /// Stock at the episode's end.
-    pub stock_end: Stock,
+    /// Stock correction and limit of the episode (zero where the truth cannot be seen).
+    pub account: EpisodeAccount,
     /// Per vacuum pump: cycles ended and their summed on-time (s) since the run began.
     pub pump_cycles_end: [(u64, f64); 2],
 }
@@ -32,8 +33,6 @@ pub struct EpisodeRow {
 /// What a run produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunRows {
-    /// Stock at plant time 0.
-    pub stock_start: Stock,
     /// One row per finished episode.
     pub episodes: Vec<EpisodeRow>,
     /// Interlock trips over the run.
@@ -53,10 +52,23 @@ pub fn run_episodes<C: Controller>(
 ) -> anyhow::Result<RunRows> {
     let device = Device::new(scenario, DeviceConfig::for_clock(ClockMode::Lockstep));
     let mut transport = InProcess::new(device);
+    let truth = |t: &InProcess| {
+        let plant = t.device().plant();
+        Sample {
+            time_s: plant.time_s(),
+            stock: Stock::of_plant(plant),
+            delivered_l: plant.meters().delivered_l,
+        }
+    };
+    let ledger = Ledger::new(
+        &Segment::of(scenario),
+        scenario.count_air,
+        truth(&transport),
+    );
     run_on(
         map,
         &mut transport,
-        |t: &InProcess| Stock::of_inventory(&t.device().plant().inventory()),
+        Some((ledger, truth)),
         controller,
         config,
         episodes,
@@ -65,16 +77,17 @@ pub fn run_episodes<C: Controller>(
 }
 
 /// [`run_episodes`] on any transport whose device steps on the scan's `step` writes (the
-/// in-process device, or `ecoscan sim --clock lockstep` over Modbus TCP). `stock` samples the
-/// plant's stock where the caller can see it (the TCP path cannot: it returns zeros).
+/// in-process device, or `ecoscan sim --clock lockstep` over Modbus TCP). `truth` is the
+/// account and the sampler of the ground truth where the caller can see it (the TCP path
+/// cannot: `None`, and every episode's account is zero).
 ///
 /// # Errors
 /// The scanner cannot be built for `map`, or the device did not confirm the safe state
 /// written at the end of the run.
-pub fn run_on<C: Controller, T: Transport>(
+pub fn run_on<C: Controller, T: Transport, F: Fn(&T) -> Sample>(
     map: &IoMap,
     transport: &mut T,
-    stock: impl Fn(&T) -> Stock,
+    mut truth: Option<(Ledger, F)>,
     controller: C,
     config: &ScanConfig,
     episodes: u32,
@@ -84,10 +97,18 @@ pub fn run_on<C: Controller, T: Transport>(
     config.duration_s = None;
     config.max_episode_records = 0;
     let mut scanner = Scanner::new(map, controller, config)?;
-    let stock_start = stock(transport);
     let mut rows = Vec::with_capacity(episodes as usize);
     while rows.len() < episodes as usize {
         let outcome = scanner.scan(transport, runtime::timing::now_ns());
+        let mut account = EpisodeAccount::default();
+        if let Some((ledger, sample)) = &mut truth {
+            let now = sample(transport);
+            if outcome.episode.is_some() {
+                account = ledger.episode_end(now);
+            } else {
+                ledger.observe(now);
+            }
+        }
         if let Some(record) = outcome.episode {
             let seq = scanner.program().sequence();
             let ended = |p: &runtime::control::sequence::PumpSequence| {
@@ -97,7 +118,7 @@ pub fn run_on<C: Controller, T: Transport>(
             };
             rows.push(EpisodeRow {
                 record,
-                stock_end: stock(transport),
+                account,
                 pump_cycles_end: [ended(&seq.vacuum_pump_1), ended(&seq.vacuum_pump_2)],
             });
             if !on_episode(rows.len() as u32, scanner.controller_mut()) {
@@ -116,7 +137,6 @@ pub fn run_on<C: Controller, T: Transport>(
         anyhow::bail!("the run's figures cannot be trusted: {}", why.join("; "));
     }
     Ok(RunRows {
-        stock_start,
         episodes: rows,
         interlock_trips: scanner.program().trips().total(),
     })

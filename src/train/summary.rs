@@ -9,7 +9,10 @@ use serde::Serialize;
 
 use super::jobs::{EpisodeLine, JobResult, per_episode};
 use super::{SETTLE_BAND, SETTLE_WINDOW, TrainOptions, WINDOW};
-use crate::eval::{OperatingPoint, Stat, holds_from, j_per_l, mean, rolling_j_per_l};
+use crate::eval::{
+    OperatingPoint, Segment, Stat, demanded_l, holds_from, j_per_l, mean, rolling_j_per_l,
+    window_limit_j_per_l,
+};
 
 /// One controller's figures in `summary.json`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -24,7 +27,9 @@ pub struct ControllerSummary {
     pub volume_l_per_episode: Stat,
     /// Inventory-corrected energy per litre over the window (J/L).
     pub energy_j_per_l: Stat,
-    /// `energy_j_per_l` over the limit.
+    /// Corrected energy over the limit of the litres delivered, per seed
+    /// ([`crate::eval::Ledger`]: the limit of each litre at the plant and demand in force as
+    /// it was delivered; no controller can be below 1).
     pub energy_vs_limit: Stat,
     /// Spilled over the whole run (L).
     pub spill_l: Stat,
@@ -61,11 +66,12 @@ pub struct ScenarioSummary {
     pub rule: ControllerSummary,
     /// The learned controller.
     pub learned: ControllerSummary,
-    /// The energy limit at the window's plant and demand (J/L).
+    /// The energy limit over the window (J/L): demand-weighted and time-integrated over the
+    /// plant and demand in force in it ([`crate::eval::window_limit_j_per_l`]).
     pub energy_limit_j_per_l: f64,
-    /// The energy limit per episode at the demand (kJ).
+    /// The energy limit per episode over the window, at its demand (kJ).
     pub energy_limit_kj_per_episode: f64,
-    /// The energy limit per episode at plant time 0 (kJ); differs from
+    /// The energy limit of the first episode (kJ); differs from
     /// `energy_limit_kj_per_episode` when the scenario changes the plant.
     pub initial_energy_limit_kj_per_episode: f64,
     /// The attainable limit per episode after the change (kJ).
@@ -134,13 +140,13 @@ fn summarize_controller(
     results: &[JobResult],
     controller: &str,
     window: RangeInclusive<u32>,
-    limit_j_per_l: f64,
 ) -> ControllerSummary {
     let mut e = Vec::new();
     let mut ec = Vec::new();
     let mut es = Vec::new();
     let mut v = Vec::new();
     let mut jl = Vec::new();
+    let mut ratio = Vec::new();
     let mut sp = Vec::new();
     let mut sh = Vec::new();
     let mut rw = Vec::new();
@@ -157,10 +163,14 @@ fn summarize_controller(
         es.push(mean(&w, |l| l.supply_energy_kj));
         v.push(mean(&w, |l| l.volume_l));
         rw.push(mean(&w, |l| l.reward));
-        jl.push(j_per_l(
-            w.iter().map(|l| l.energy_corrected_kj).sum(),
-            w.iter().map(|l| l.volume_l).sum(),
-        ));
+        let corrected: f64 = w.iter().map(|l| l.energy_corrected_kj).sum();
+        jl.push(j_per_l(corrected, w.iter().map(|l| l.volume_l).sum()));
+        let limit: f64 = w.iter().map(|l| l.limit_kj).sum();
+        ratio.push(if limit > 0.0 {
+            corrected / limit
+        } else {
+            f64::NAN
+        });
         for (k, on_k) in on.iter_mut().enumerate() {
             let cycles: u64 = w.iter().map(|l| l.pump_cycles[k]).sum();
             let total: f64 = w.iter().map(|l| l.pump_on_s[k]).sum();
@@ -174,7 +184,6 @@ fn summarize_controller(
         sp.push(j.lines.iter().map(|l| l.spill_l).sum());
         sh.push(j.lines.iter().map(|l| l.shortfall_l).sum());
     }
-    let ratio: Vec<f64> = jl.iter().map(|x| x / limit_j_per_l).collect();
     ControllerSummary {
         energy_kj_per_episode: Stat::of(&e),
         energy_corrected_kj_per_episode: Stat::of(&ec),
@@ -235,19 +244,31 @@ pub fn summarize(
     let mut sc = o.scenario.scenario.clone();
     sc.params.step_s = o.config.scan.device_step_s;
     let episode_s = o.config.scan.episode_s;
-    let start = OperatingPoint::initial(&sc);
     let end = OperatingPoint::after_changes(&sc);
-    let limit_j_per_l = end.limit(sc.count_air).total_j_per_l();
-    let initial_limit_kj =
-        start.kj_per_episode(start.limit(sc.count_air).total_j_per_l(), episode_s);
+    let segments = Segment::of(&sc);
+    // The window's limit: demand-weighted and time-integrated over its plant time.
+    let t = |episode: u32| f64::from(episode) * episode_s;
+    let limit_over = |from: u32, to: u32| {
+        let j_per_l = window_limit_j_per_l(&segments, t(from), t(to), sc.count_air);
+        let litres = demanded_l(&segments, t(from), t(to));
+        (
+            j_per_l,
+            j_per_l * litres / 1000.0 / f64::from((to - from).max(1)),
+        )
+    };
+    let (limit_j_per_l, limit_kj) = limit_over(first_window - 1, episodes);
+    let (_, initial_limit_kj) = limit_over(0, 1);
     let plant = o.config.plant(map_plant);
-    let attainable = end.attainable_j_per_l(
-        sc.count_air,
-        [plant.vacuum_pump_1.max_on_s, plant.vacuum_pump_2.max_on_s],
-    );
-    let base = summarize_controller(results, "paper-baseline", window.clone(), limit_j_per_l);
-    let rule = summarize_controller(results, "rule", window.clone(), limit_j_per_l);
-    let learned = summarize_controller(results, "learner", window.clone(), limit_j_per_l);
+    // The priming ranges' penalty of the final plant (zero when its full cycles fit).
+    let attainable = limit_j_per_l
+        + end.attainable_j_per_l(
+            sc.count_air,
+            [plant.vacuum_pump_1.max_on_s, plant.vacuum_pump_2.max_on_s],
+        )
+        - end.limit(sc.count_air).total_j_per_l();
+    let base = summarize_controller(results, "paper-baseline", window.clone());
+    let rule = summarize_controller(results, "rule", window.clone());
+    let learned = summarize_controller(results, "learner", window.clone());
     let pct = |a: f64, b: f64| 100.0 * (1.0 - a / b);
     let change_episode = o
         .scenario
@@ -273,11 +294,11 @@ pub fn summarize(
         window_episodes: WINDOW.min(episodes as usize),
         window_first_episode: first_window,
         energy_limit_j_per_l: limit_j_per_l,
-        energy_limit_kj_per_episode: end.kj_per_episode(limit_j_per_l, episode_s),
+        energy_limit_kj_per_episode: limit_kj,
         energy_vs_limit: final_j / limit_j_per_l,
         attainable_limit_j_per_l: attainable,
         initial_energy_limit_kj_per_episode: initial_limit_kj,
-        attainable_limit_kj_per_episode: end.kj_per_episode(attainable, episode_s),
+        attainable_limit_kj_per_episode: limit_kj * attainable / limit_j_per_l,
         energy_vs_attainable_limit: final_j / attainable,
         resettled_to_attainable_episodes_after_change,
         energy_reduction_vs_paper_baseline_pct: pct(final_j, base.energy_j_per_l.mean),

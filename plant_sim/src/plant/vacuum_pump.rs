@@ -176,6 +176,9 @@ pub struct VacuumPump {
     pub content_l: f64,
     /// The container is full: no flow until the next discharge.
     pub full: bool,
+    /// Litres drawn from the source since switch-on (both models; for the container model
+    /// the container's content). Evaluation only: what the current cycle has moved so far.
+    pub cycle_conveyed_l: f64,
 }
 
 impl VacuumPump {
@@ -205,6 +208,7 @@ impl VacuumPump {
             possible
         };
         self.content_l += moved;
+        self.cycle_conveyed_l += moved;
         (moved, 0.0)
     }
 
@@ -223,7 +227,9 @@ impl VacuumPump {
             return 0.0;
         }
         let potential = curve.direct_conveyed_l(t1) - curve.direct_conveyed_l(t0);
-        potential.min(source_l).max(0.0)
+        let moved = potential.min(source_l).max(0.0);
+        self.cycle_conveyed_l += moved;
+        moved
     }
 
     /// Count one more step on; returns the on-time at its start and end (s).
