@@ -31,6 +31,10 @@ pub struct TrainArgs {
     /// scenario file (TOML).
     #[arg(long, default_value = "nominal")]
     scenario: String,
+    /// Train on plants 0..N of the family of random plants instead (`--scenario` is then
+    /// not used): a table per plant in summary.json, each plant's scenario file in OUT/family/.
+    #[arg(long, conflicts_with_all = ["scenario", "resume"])]
+    family: Option<u32>,
     /// Drift scenario: episodes after the change (the change comes after --episodes).
     #[arg(long, default_value_t = 150)]
     drift_episodes: u32,
@@ -79,6 +83,20 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         progress: !args.quiet,
         kill_after: None,
     };
+    if let Some(plants) = args.family {
+        let summary = ecoscan::train::family::run_family(&map, &base, plants, &args.out)?;
+        write_json(&args.out.join("summary.json"), &summary)?;
+        print_family(&summary);
+        eprintln!();
+        eprintln!(
+            "ecoscan train --family {plants}: {} episodes x {} seeds x 3 controllers per plant in {:.2} s wall; results in {}",
+            args.episodes,
+            args.seeds,
+            started.elapsed().as_secs_f64(),
+            args.out.display()
+        );
+        return Ok(());
+    }
     let (main_opts, drift_opts) = match args.scenario.as_str() {
         "nominal" => (base, None),
         "drift" => {
@@ -140,6 +158,47 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+fn print_family(s: &ecoscan::train::family::FamilySummary) {
+    println!(
+        "plant  pumps      air   demand L/s          limit J/L   learner  rule     paper-baseline  learner/better  learner spill/short L"
+    );
+    for r in &s.plants {
+        let demand: Vec<String> = r
+            .keys
+            .demand_l_per_s
+            .iter()
+            .map(|q| format!("{q:.3}"))
+            .collect();
+        println!(
+            "{:>5}  {:<9}  {:<5} {:<19} {:>9.1}   {:.4}   {:.4}   {:.4}          {:.4}          {:.3}/{:.3}",
+            r.plant,
+            r.keys.pump_model,
+            r.keys.count_air,
+            demand.join(">"),
+            r.energy_limit_j_per_l,
+            r.learner.vs_limit.mean,
+            r.rule.vs_limit.mean,
+            r.paper_baseline.vs_limit.mean,
+            r.learner_vs_better_fixed,
+            r.learner.spill_l,
+            r.learner.shortfall_l
+        );
+    }
+    let m = &s.mean;
+    println!(
+        "mean over {} plants: learner {:.4}, rule {:.4}, paper-baseline {:.4} x limit; learner / better fixed {:.4}; worst plant {} (x limit), {} (vs better fixed); {} of {} plants meet <= 1.03 x limit and <= 1.01 x the better fixed program",
+        m.plants,
+        m.learner_vs_limit,
+        m.rule_vs_limit,
+        m.paper_baseline_vs_limit,
+        m.learner_vs_better_fixed,
+        m.worst_plant_vs_limit,
+        m.worst_plant_vs_better_fixed,
+        m.plants_meeting_targets,
+        m.plants
+    );
 }
 
 fn print_summary(s: &Summary) {

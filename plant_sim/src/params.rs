@@ -74,7 +74,9 @@ macro_rules! params {
                 $( (stringify!($name), $lo, $hi), )*
             ];
 
-            fn values(&self) -> impl Iterator<Item = (&'static str, f64)> {
+            /// Every parameter key with its value, in declaration order (as in a scenario
+            /// file's `[params]`).
+            pub fn values(&self) -> impl Iterator<Item = (&'static str, f64)> {
                 [$( (stringify!($name), self.$name), )*].into_iter()
             }
         }

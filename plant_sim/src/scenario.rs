@@ -349,6 +349,80 @@ impl Scenario {
         Ok(scenario)
     }
 
+    /// The scenario as a scenario file that [`Scenario::from_toml_str`] reads back to an
+    /// equal scenario: every parameter, initial level, noise and fault that differs from
+    /// [`Scenario::nominal`], the demand, the changes, `count_air` and `pump_model`. Numbers
+    /// are written in Rust's shortest round-trip form, so nothing is rounded.
+    pub fn to_toml(&self) -> String {
+        use std::fmt::Write as _;
+        let nominal = Scenario::nominal();
+        let mut t = String::new();
+        let _ = writeln!(t, "seed = {}", self.seed);
+        let _ = writeln!(t, "count_air = {}", self.count_air);
+        let model = match self.pump_model {
+            PumpModel::Container => "container",
+            PumpModel::Direct => "direct",
+        };
+        let _ = writeln!(t, "pump_model = \"{model}\"");
+        let num = |v: f64| format!("{v:?}");
+        t.push_str("\n[params]\n");
+        for ((key, v), (_, v0)) in self.params.values().zip(nominal.params.values()) {
+            if v.to_bits() != v0.to_bits() {
+                let _ = writeln!(t, "{key} = {}", num(v));
+            }
+        }
+        let i = &self.initial;
+        t.push_str("\n[initial]\n");
+        for (key, v) in [
+            ("buffer_1_pct", i.buffer_1_pct),
+            ("mini_hopper_1_pct", i.mini_hopper_1_pct),
+            ("buffer_2_pct", i.buffer_2_pct),
+            ("mini_hopper_2_pct", i.mini_hopper_2_pct),
+            ("buffer_3_pct", i.buffer_3_pct),
+        ] {
+            let _ = writeln!(t, "{key} = {}", num(v));
+        }
+        t.push_str("\n[demand]\n");
+        match &self.demand {
+            Demand::Constant(q) => {
+                let _ = writeln!(t, "l_per_s = {}", num(*q));
+            }
+            Demand::Schedule(points) => {
+                let p: Vec<String> = points
+                    .iter()
+                    .map(|p| {
+                        format!(
+                            "{{ from_s = {}, l_per_s = {} }}",
+                            num(p.from_s),
+                            num(p.l_per_s)
+                        )
+                    })
+                    .collect();
+                let _ = writeln!(t, "schedule = [{}]", p.join(", "));
+            }
+        }
+        let _ = writeln!(
+            t,
+            "\n[noise]\nlevel_pct_sd = {}\nweight_kg_sd = {}",
+            num(self.noise.level_pct_sd),
+            num(self.noise.weight_kg_sd)
+        );
+        if self.faults.belt_conveyor_cannot_stop {
+            t.push_str("\n[faults]\nbelt_conveyor_cannot_stop = true\n");
+        }
+        for c in &self.changes {
+            let mut set = Params::default();
+            c.params.apply(&mut set);
+            let _ = writeln!(t, "\n[[change]]\nat_s = {}\n[change.params]", num(c.at_s));
+            for key in c.params.keys() {
+                if let Some((_, v)) = set.values().find(|(k, _)| *k == key) {
+                    let _ = writeln!(t, "{key} = {}", num(v));
+                }
+            }
+        }
+        t
+    }
+
     /// Check every value: parameters (also after each change), initial levels in 0..=100 %,
     /// demand and noise finite and non-negative, changes in time order and not touching
     /// `step_s`. Returns `(key, message)` of the first problem.
@@ -569,6 +643,34 @@ mod tests {
             (25.0, 0.2),
         ] {
             assert_eq!(d.at(t), q, "t = {t}");
+        }
+    }
+
+    #[test]
+    fn a_printed_scenario_reads_back_equal() {
+        let mut s = Scenario::drift_at(607.3);
+        s.seed = 9;
+        s.count_air = false;
+        s.pump_model = PumpModel::Direct;
+        s.params.vacuum_pump_1_power_w = 321.123_456_789;
+        s.params.vacuum_pump_flow_start_ratio = 0.1;
+        s.initial.buffer_2_pct = 33.3;
+        s.noise.level_pct_sd = 0.7;
+        s.demand = Demand::Schedule(vec![
+            DemandPoint {
+                from_s: 0.0,
+                l_per_s: 0.06,
+            },
+            DemandPoint {
+                from_s: 150.0,
+                l_per_s: 0.13,
+            },
+        ]);
+        s.faults.belt_conveyor_cannot_stop = true;
+        for scenario in [s, Scenario::nominal(), Scenario::drift()] {
+            let text = scenario.to_toml();
+            let back = Scenario::from_toml_str(&text, "printed").expect("reads back");
+            assert_eq!(back, scenario, "{text}");
         }
     }
 

@@ -10,6 +10,7 @@
 //! - [`sim`]: one co-simulated run, with the plant's stock sampled at episode ends.
 //! - [`jobs`]: every (controller, seed) job in parallel, their episode lines, `episodes.csv`.
 //! - [`summary`]: `summary.json`'s figures.
+//! - [`family`]: random plant scenarios from a seed, and the family's table.
 //! - [`plot`]: paper fig. 4–6.
 //!
 //! # What is measured, and how (the numbers README reports)
@@ -29,6 +30,7 @@
 //!   (the mean of the last [`WINDOW`] episodes).
 
 pub mod config;
+pub mod family;
 pub mod jobs;
 pub mod plot;
 pub mod sim;
