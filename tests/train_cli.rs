@@ -133,3 +133,47 @@ fn a_bad_config_is_refused_naming_the_file_and_key() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_family_run_writes_a_row_per_plant_and_each_plant_reruns_alone() {
+    let out = temp_dir("family");
+    train(&out, &["--no-plots", "--family", "2"]);
+    let text = std::fs::read_to_string(out.join("summary.json")).expect("summary");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");
+    let plants = v["plants"].as_array().expect("a table of plants");
+    assert_eq!(plants.len(), 2);
+    assert_eq!(v["mean"]["plants"], 2);
+    for (id, row) in plants.iter().enumerate() {
+        assert_eq!(row["plant"], id);
+        for c in ["learner", "rule", "paper_baseline"] {
+            let x = row[c]["vs_limit"]["mean"].as_f64().expect("a figure");
+            // Nothing measures below its plant's limit (tests/limit_fixed_programs.rs).
+            assert!(x >= 1.0 - 1e-4, "plant {id} {c}: {x}");
+        }
+        assert!(row["learner_vs_better_fixed"].is_number());
+        assert!(row["keys"]["pump_model"].is_string());
+    }
+    // Plant 1 alone, from its printed scenario file: the same figures.
+    let file = out.join(plants[1]["scenario_file"].as_str().expect("file"));
+    let alone = temp_dir("family-alone");
+    train(
+        &alone,
+        &["--no-plots", "--scenario", file.to_str().expect("utf-8")],
+    );
+    let a: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(alone.join("summary.json")).expect("summary"),
+    )
+    .expect("valid JSON");
+    for (c, key) in [
+        ("learner", "learned"),
+        ("rule", "rule"),
+        ("paper_baseline", "paper_baseline"),
+    ] {
+        assert_eq!(
+            plants[1][c]["vs_limit"], a[key]["energy_vs_limit"],
+            "{c}: the family's row and the plant alone"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&alone);
+}
