@@ -9,8 +9,7 @@ mod common;
 use std::time::Duration;
 
 use common::SimProcess;
-use ecoscan::eval::{Ledger, Sample};
-use ecoscan::train::sim::{run_episodes, run_on};
+use ecoscan::train::sim::{Truth, run_episodes, run_on};
 use ecoscan::train::{TrainConfig, load_map, scan_config};
 use plant_sim::scenario::Scenario;
 use runtime::control::learned::{Learned, LearnedConfig};
@@ -56,7 +55,7 @@ fn in_process_and_tcp_lockstep_give_identical_episodes() {
     let remote = run_on(
         &map,
         &mut transport,
-        None::<(Ledger, fn(&ModbusTcp) -> Sample)>,
+        None::<Truth<ModbusTcp>>,
         learner,
         &cfg,
         EPISODES,

@@ -57,6 +57,19 @@ pub struct InitialLevels {
     pub buffer_3_pct: f64,
 }
 
+impl InitialLevels {
+    /// Every level with its key in a scenario file's `[initial]`, in flow order.
+    pub fn entries(&self) -> [(&'static str, f64); 5] {
+        [
+            ("buffer_1_pct", self.buffer_1_pct),
+            ("mini_hopper_1_pct", self.mini_hopper_1_pct),
+            ("buffer_2_pct", self.buffer_2_pct),
+            ("mini_hopper_2_pct", self.mini_hopper_2_pct),
+            ("buffer_3_pct", self.buffer_3_pct),
+        ]
+    }
+}
+
 impl Default for InitialLevels {
     /// Buffer 1 at its full switch (as the supply leaves it), everything else half full.
     fn default() -> Self {
@@ -371,15 +384,8 @@ impl Scenario {
                 let _ = writeln!(t, "{key} = {}", num(v));
             }
         }
-        let i = &self.initial;
         t.push_str("\n[initial]\n");
-        for (key, v) in [
-            ("buffer_1_pct", i.buffer_1_pct),
-            ("mini_hopper_1_pct", i.mini_hopper_1_pct),
-            ("buffer_2_pct", i.buffer_2_pct),
-            ("mini_hopper_2_pct", i.mini_hopper_2_pct),
-            ("buffer_3_pct", i.buffer_3_pct),
-        ] {
+        for (key, v) in self.initial.entries() {
             let _ = writeln!(t, "{key} = {}", num(v));
         }
         t.push_str("\n[demand]\n");
@@ -452,14 +458,7 @@ impl Scenario {
         self.params
             .validate()
             .map_err(|e| param("params", None, e))?;
-        let i = &self.initial;
-        for (key, v) in [
-            ("buffer_1_pct", i.buffer_1_pct),
-            ("mini_hopper_1_pct", i.mini_hopper_1_pct),
-            ("buffer_2_pct", i.buffer_2_pct),
-            ("mini_hopper_2_pct", i.mini_hopper_2_pct),
-            ("buffer_3_pct", i.buffer_3_pct),
-        ] {
+        for (key, v) in self.initial.entries() {
             if !(0.0..=100.0).contains(&v) {
                 return Err(prob(
                     "initial",

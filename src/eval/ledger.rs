@@ -92,9 +92,15 @@ impl Ledger {
             .map_or(f64::INFINITY, |s| s.0)
     }
 
+    /// Whether plant time `time_s` has reached the next segment boundary (then
+    /// [`Ledger::observe`] wants a sample).
+    pub fn due(&self, time_s: f64) -> bool {
+        time_s >= self.next_boundary_s() - 1e-9
+    }
+
     /// Take a sample; it closes a stretch only when a segment boundary has been reached.
     pub fn observe(&mut self, now: Sample) {
-        if now.time_s >= self.next_boundary_s() - 1e-9 {
+        if self.due(now.time_s) {
             self.close(now);
         }
     }
@@ -116,7 +122,7 @@ impl Ledger {
     }
 
     fn advance(&mut self, time_s: f64) {
-        while time_s >= self.next_boundary_s() - 1e-9 {
+        while self.due(time_s) {
             self.current += 1;
         }
     }

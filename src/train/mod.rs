@@ -20,8 +20,12 @@
 //!   stations' energy (what the controllers decide) is reported beside it.
 //! - Inventory: every energy per litre here is inventory-corrected ([`crate::eval`]): each
 //!   episode's energy plus the stock drawn down over it, the stock being the simulator's
-//!   ground truth valued at the stages' best J/L of the plant at time 0
-//!   ([`crate::eval::Stock::embodied_kj`]; material left in the plant is credited the same way).
+//!   ground truth valued at the stages' best J/L of the plant in force, the vacuum pumps'
+//!   cycles in progress at cost ([`crate::eval::Stock::embodied_kj`], [`crate::eval::Ledger`];
+//!   material left in the plant is credited the same way).
+//! - Limit: each controller's ratio is its corrected energy over the limit of the litres it
+//!   delivered, each at the plant and demand in force when delivered; the scenario's
+//!   `energy_limit_j_per_l` is the window's demand-weighted, time-integrated limit.
 //! - Windows: a controller's figures are over the last [`WINDOW`] episodes (learned: after
 //!   learning; the baselines are periodic from the first minutes on). Spill and shortfall are
 //!   totals over the whole run.

@@ -2,9 +2,9 @@
 //!
 //! The run goes through the runtime's own [`Scanner`] (decoding, control program, interlocks,
 //! episode accounting) with [`InProcess`] as the transport, exactly as `ecoscan run` does
-//! over Modbus TCP; only the transport and the clock differ. After every scan the plant's
-//! ground truth (stock, cycles in progress, litres delivered; not a PLC input) is sampled
-//! into a [`Ledger`], so the evaluation can account for material drawn from or left in the
+//! over Modbus TCP; only the transport and the clock differ. At every episode end and every
+//! change of the plant or the demand the plant's ground truth (stock, cycles in progress,
+//! litres delivered; not a PLC input) is sampled into a [`Ledger`], so the evaluation can account for material drawn from or left in the
 //! buffers and for the limit of each episode's litres as the plant and the demand change.
 
 use anyhow::Context as _;
@@ -52,7 +52,7 @@ pub fn run_episodes<C: Controller>(
 ) -> anyhow::Result<RunRows> {
     let device = Device::new(scenario, DeviceConfig::for_clock(ClockMode::Lockstep));
     let mut transport = InProcess::new(device);
-    let truth = |t: &InProcess| {
+    let sample = |t: &InProcess| {
         let plant = t.device().plant();
         Sample {
             time_s: plant.time_s(),
@@ -60,20 +60,35 @@ pub fn run_episodes<C: Controller>(
             delivered_l: plant.meters().delivered_l,
         }
     };
-    let ledger = Ledger::new(
-        &Segment::of(scenario),
-        scenario.count_air,
-        truth(&transport),
-    );
+    let truth = Truth {
+        ledger: Ledger::new(
+            &Segment::of(scenario),
+            scenario.count_air,
+            sample(&transport),
+        ),
+        time_s: |t: &InProcess| t.device().plant().time_s(),
+        sample,
+    };
     run_on(
         map,
         &mut transport,
-        Some((ledger, truth)),
+        Some(truth),
         controller,
         config,
         episodes,
         on_episode,
     )
+}
+
+/// The ground truth of a run where the caller can see it: the account, the plant time, and
+/// a sample of the truth (taken only at episode ends and segment boundaries).
+pub struct Truth<T> {
+    /// The run's account.
+    pub ledger: Ledger,
+    /// The plant's time (s).
+    pub time_s: fn(&T) -> f64,
+    /// The truth now.
+    pub sample: fn(&T) -> Sample,
 }
 
 /// [`run_episodes`] on any transport whose device steps on the scan's `step` writes (the
@@ -84,10 +99,10 @@ pub fn run_episodes<C: Controller>(
 /// # Errors
 /// The scanner cannot be built for `map`, or the device did not confirm the safe state
 /// written at the end of the run.
-pub fn run_on<C: Controller, T: Transport, F: Fn(&T) -> Sample>(
+pub fn run_on<C: Controller, T: Transport>(
     map: &IoMap,
     transport: &mut T,
-    mut truth: Option<(Ledger, F)>,
+    mut truth: Option<Truth<T>>,
     controller: C,
     config: &ScanConfig,
     episodes: u32,
@@ -101,12 +116,11 @@ pub fn run_on<C: Controller, T: Transport, F: Fn(&T) -> Sample>(
     while rows.len() < episodes as usize {
         let outcome = scanner.scan(transport, runtime::timing::now_ns());
         let mut account = EpisodeAccount::default();
-        if let Some((ledger, sample)) = &mut truth {
-            let now = sample(transport);
+        if let Some(t) = &mut truth {
             if outcome.episode.is_some() {
-                account = ledger.episode_end(now);
-            } else {
-                ledger.observe(now);
+                account = t.ledger.episode_end((t.sample)(transport));
+            } else if t.ledger.due((t.time_s)(transport)) {
+                t.ledger.observe((t.sample)(transport));
             }
         }
         if let Some(record) = outcome.episode {
