@@ -64,11 +64,6 @@ impl OperatingPoint {
         )
     }
 
-    /// Energy per episode of `episode_s` at `j_per_l` and this demand (kJ).
-    pub fn kj_per_episode(&self, j_per_l: f64, episode_s: f64) -> f64 {
-        j_per_l * self.demand_l_per_s * episode_s / 1000.0
-    }
-
     /// [`attainable_limit_j_per_l`] here. For constant-rate ([`PumpModel::Direct`]) pumps the
     /// limit already takes the longest cycle, which no priming range reaches: it is returned
     /// as it is (a bound no controller attains, not a figure one can).
@@ -253,23 +248,46 @@ mod tests {
     }
 
     #[test]
-    fn energy_per_episode_table() {
-        // (J/L, demand L/s, episode s, kJ)
-        let cases = [
-            (4000.0, 0.1, 15.0, 6.0),
-            (4179.6, 0.1, 15.0, 6.2694),
-            (0.0, 0.1, 15.0, 0.0),
-            (1000.0, 0.0, 15.0, 0.0),
-        ];
-        for (j_per_l, demand, episode_s, kj) in cases {
-            let p = OperatingPoint {
-                params: Scenario::nominal().params,
-                demand_l_per_s: demand,
-                pump_model: PumpModel::Container,
-            };
-            let got = p.kj_per_episode(j_per_l, episode_s);
-            assert!(close(got, kj), "{j_per_l} J/L {demand} L/s: {got} vs {kj}");
+    fn a_window_limit_is_demand_weighted_over_its_segments() {
+        // A feeder whose J/L depends on its speed, a schedule from 10 s and a change at 100 s.
+        let s = Scenario::from_toml_str(
+            "[params]\nstep_s = 0.1\nrotary_feeder_min_power_w = 60.0\n\
+             [demand]\nschedule = [{ from_s = 10.0, l_per_s = 0.06 }, { from_s = 50.05, l_per_s = 0.13 }]\n\
+             [[change]]\nat_s = 100.0\n[change.params]\nvacuum_pump_1_flow_factor = 1.3\n",
+            "test",
+        )
+        .expect("valid");
+        let segs = Segment::of(&s);
+        let starts: Vec<f64> = segs.iter().map(|g| g.from_s).collect();
+        // 50.05 s is applied at the next 0.1 s step.
+        let want = [0.0, 10.0, 50.1, 100.0];
+        assert_eq!(starts.len(), want.len());
+        for (a, b) in starts.iter().zip(want) {
+            assert!((a - b).abs() < 1e-9, "{starts:?}");
         }
+        let l = |i: usize| segs[i].point.limit(true).total_j_per_l();
+        assert_eq!(segs[1].point.demand_l_per_s, 0.06);
+        assert_ne!(l(1), l(2), "the feeder's J/L moves with the demand");
+        // (from, to, expected J/L)
+        let cases = [
+            (0.0, 5.0, f64::NAN),
+            (10.0, 50.0, l(1)),
+            (0.0, 50.0, l(1)),
+            (
+                30.0,
+                70.1,
+                (l(1) * 0.06 * 20.1 + l(2) * 0.13 * 20.0) / (0.06 * 20.1 + 0.13 * 20.0),
+            ),
+            (90.0, 110.0, (l(2) * 10.0 + l(3) * 10.0) / 20.0),
+        ];
+        for (from, to, expected) in cases {
+            let got = window_limit_j_per_l(&segs, from, to, true);
+            assert!(
+                (got.is_nan() && expected.is_nan()) || close(got, expected),
+                "{from}..{to}: {got} vs {expected}"
+            );
+        }
+        assert!(close(demanded_l(&segs, 0.0, 50.0), 0.06 * 40.0));
     }
 
     #[test]

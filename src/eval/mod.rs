@@ -23,7 +23,8 @@
 //!   material in the plant than it started with has delivered litres without paying for
 //!   moving them, so the stock drawn down is added to the window's energy (and stock built
 //!   up is credited), each storage's litres valued at the best specific energy of the stages
-//!   that moved them there.
+//!   that moved them there (of the plant in force), a vacuum pump's cycle in progress at what
+//!   it has cost so far ([`ledger`] has why this makes the limit a bound on any window).
 //! - Energy per litre of no volume is undefined: `NaN` (JSON `null`), never a panic.
 //!
 //! Everything here is a pure function of its inputs; nothing panics.
