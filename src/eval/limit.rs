@@ -5,10 +5,18 @@
 //! its best specific energy, summed as eq. 34 sums the stages' energies, for the scenario's
 //! kind of vacuum pump); here it is only evaluated at the right plant, pump model and demand.
 //! Evaluation only: no controller is told it.
+//!
+//! A scenario whose plant or demand changes (a `[[change]]`, a demand schedule) is a sequence
+//! of [`Segment`]s, each with constant parameters and demand; the limit of a window over
+//! several of them is the demand-weighted, time-integrated bound
+//! `∫ L(t)·q(t) dt / ∫ q(t) dt` ([`window_limit_j_per_l`]), since each litre must be moved at
+//! the best specific energy of the plant in force when it is delivered (the rotary feeder's
+//! J/L depends on the demand; a change moves every stage's). How stock carried across a
+//! boundary is valued is [`super::ledger`]'s part.
 
 use plant_sim::params::Params;
 use plant_sim::plant::{EnergyLimit, PumpCurve, PumpModel, energy_limit_for};
-use plant_sim::scenario::Scenario;
+use plant_sim::scenario::{Demand, Scenario};
 
 /// A plant and its demand at one time of a scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,11 +64,6 @@ impl OperatingPoint {
         )
     }
 
-    /// Energy per episode of `episode_s` at `j_per_l` and this demand (kJ).
-    pub fn kj_per_episode(&self, j_per_l: f64, episode_s: f64) -> f64 {
-        j_per_l * self.demand_l_per_s * episode_s / 1000.0
-    }
-
     /// [`attainable_limit_j_per_l`] here. For constant-rate ([`PumpModel::Direct`]) pumps the
     /// limit already takes the longest cycle, which no priming range reaches: it is returned
     /// as it is (a bound no controller attains, not a figure one can).
@@ -71,6 +74,102 @@ impl OperatingPoint {
             }
             PumpModel::Direct => self.limit(count_air).total_j_per_l(),
         }
+    }
+}
+
+/// A stretch of plant time with constant parameters and demand.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    /// Plant time (s) at which it begins: the start of the first integration step at or after
+    /// its change or schedule point, as the simulator applies them.
+    pub from_s: f64,
+    /// The plant and demand throughout.
+    pub point: OperatingPoint,
+}
+
+/// The plant time at which the simulator applies something due at `at_s`: the start of the
+/// first step beginning at or after it (`plant_sim::plant::Plant` rounds the same way).
+fn applied_at(at_s: f64, step_s: f64) -> f64 {
+    (at_s / step_s - 1e-9).ceil().max(0.0) * step_s
+}
+
+impl Segment {
+    /// The segments of a scenario in time order, the first from time 0: a new one at every
+    /// `[[change]]` and every demand schedule point (before the first point the demand is 0).
+    pub fn of(s: &Scenario) -> Vec<Segment> {
+        let step = s.params.step_s;
+        let changes: Vec<f64> = s.changes.iter().map(|c| applied_at(c.at_s, step)).collect();
+        let points: Vec<f64> = match &s.demand {
+            Demand::Constant(_) => Vec::new(),
+            Demand::Schedule(p) => p.iter().map(|p| applied_at(p.from_s, step)).collect(),
+        };
+        let mut starts: Vec<f64> = std::iter::once(0.0)
+            .chain(changes.iter().copied())
+            .chain(points.iter().copied())
+            .collect();
+        starts.sort_by(f64::total_cmp);
+        starts.dedup();
+        starts
+            .into_iter()
+            .map(|from_s| {
+                let mut params = s.params;
+                for (c, &at) in s.changes.iter().zip(&changes) {
+                    if at <= from_s {
+                        c.params.apply(&mut params);
+                    }
+                }
+                params.step_s = step;
+                let demand = match &s.demand {
+                    Demand::Constant(q) => *q,
+                    Demand::Schedule(p) => p
+                        .iter()
+                        .zip(&points)
+                        .take_while(|(_, at)| **at <= from_s)
+                        .last()
+                        .map_or(0.0, |(p, _)| p.l_per_s),
+                };
+                Segment {
+                    from_s,
+                    point: OperatingPoint {
+                        params,
+                        demand_l_per_s: demand * params.demand_factor,
+                        pump_model: s.pump_model,
+                    },
+                }
+            })
+            .collect()
+    }
+}
+
+/// Each segment of `segments` overlapping the plant time `from_s..to_s`, with the litres it
+/// demands there (the demand capped at what the rotary feeder can deliver).
+fn demanded(segments: &[Segment], from_s: f64, to_s: f64) -> impl Iterator<Item = (&Segment, f64)> {
+    segments.iter().enumerate().filter_map(move |(i, seg)| {
+        let end = segments.get(i + 1).map_or(f64::INFINITY, |n| n.from_s);
+        let overlap = end.min(to_s) - seg.from_s.max(from_s);
+        let p = &seg.point.params;
+        let q_max = p.rotary_feeder_max_rpm * p.rotary_feeder_l_per_s_per_rpm;
+        let litres = seg.point.demand_l_per_s.clamp(0.0, q_max) * overlap;
+        (overlap > 0.0 && litres > 0.0).then_some((seg, litres))
+    })
+}
+
+/// The litres demanded over the plant time `from_s..to_s` of `segments`.
+pub fn demanded_l(segments: &[Segment], from_s: f64, to_s: f64) -> f64 {
+    demanded(segments, from_s, to_s).map(|(_, l)| l).sum()
+}
+
+/// The energy limit (J/L) of the plant time `from_s..to_s` of `segments`
+/// ([`Segment::of`]): each segment's limit weighted by the litres it demands there
+/// (`∫ L·q dt / ∫ q dt`). `NaN` when nothing is demanded.
+pub fn window_limit_j_per_l(segments: &[Segment], from_s: f64, to_s: f64, count_air: bool) -> f64 {
+    let (energy, litres) = demanded(segments, from_s, to_s).fold((0.0, 0.0), |(e, v), (seg, l)| {
+        (e + seg.point.limit(count_air).total_j_per_l() * l, v + l)
+    });
+    if litres > 0.0 {
+        energy / litres
+    } else {
+        f64::NAN
     }
 }
 
@@ -149,23 +248,46 @@ mod tests {
     }
 
     #[test]
-    fn energy_per_episode_table() {
-        // (J/L, demand L/s, episode s, kJ)
-        let cases = [
-            (4000.0, 0.1, 15.0, 6.0),
-            (4179.6, 0.1, 15.0, 6.2694),
-            (0.0, 0.1, 15.0, 0.0),
-            (1000.0, 0.0, 15.0, 0.0),
-        ];
-        for (j_per_l, demand, episode_s, kj) in cases {
-            let p = OperatingPoint {
-                params: Scenario::nominal().params,
-                demand_l_per_s: demand,
-                pump_model: PumpModel::Container,
-            };
-            let got = p.kj_per_episode(j_per_l, episode_s);
-            assert!(close(got, kj), "{j_per_l} J/L {demand} L/s: {got} vs {kj}");
+    fn a_window_limit_is_demand_weighted_over_its_segments() {
+        // A feeder whose J/L depends on its speed, a schedule from 10 s and a change at 100 s.
+        let s = Scenario::from_toml_str(
+            "[params]\nstep_s = 0.1\nrotary_feeder_min_power_w = 60.0\n\
+             [demand]\nschedule = [{ from_s = 10.0, l_per_s = 0.06 }, { from_s = 50.05, l_per_s = 0.13 }]\n\
+             [[change]]\nat_s = 100.0\n[change.params]\nvacuum_pump_1_flow_factor = 1.3\n",
+            "test",
+        )
+        .expect("valid");
+        let segs = Segment::of(&s);
+        let starts: Vec<f64> = segs.iter().map(|g| g.from_s).collect();
+        // 50.05 s is applied at the next 0.1 s step.
+        let want = [0.0, 10.0, 50.1, 100.0];
+        assert_eq!(starts.len(), want.len());
+        for (a, b) in starts.iter().zip(want) {
+            assert!((a - b).abs() < 1e-9, "{starts:?}");
         }
+        let l = |i: usize| segs[i].point.limit(true).total_j_per_l();
+        assert_eq!(segs[1].point.demand_l_per_s, 0.06);
+        assert_ne!(l(1), l(2), "the feeder's J/L moves with the demand");
+        // (from, to, expected J/L)
+        let cases = [
+            (0.0, 5.0, f64::NAN),
+            (10.0, 50.0, l(1)),
+            (0.0, 50.0, l(1)),
+            (
+                30.0,
+                70.1,
+                (l(1) * 0.06 * 20.1 + l(2) * 0.13 * 20.0) / (0.06 * 20.1 + 0.13 * 20.0),
+            ),
+            (90.0, 110.0, (l(2) * 10.0 + l(3) * 10.0) / 20.0),
+        ];
+        for (from, to, expected) in cases {
+            let got = window_limit_j_per_l(&segs, from, to, true);
+            assert!(
+                (got.is_nan() && expected.is_nan()) || close(got, expected),
+                "{from}..{to}: {got} vs {expected}"
+            );
+        }
+        assert!(close(demanded_l(&segs, 0.0, 50.0), 0.06 * 40.0));
     }
 
     #[test]
