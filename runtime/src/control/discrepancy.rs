@@ -9,7 +9,8 @@
 //! disagreement has lasted `ceil(discrepancy_s / cycle_s)` scans) raises the actuator's
 //! discrepancy alarm, counted per actuator ([`DiscrepancyAlarms`]). The alarm stays while the
 //! disagreement lasts and clears at the first scan with the feedback agreeing; a feedback
-//! that is not good (stale, bad, comm lost) restarts the timer, since it says nothing.
+//! that is not good (stale, bad, comm lost) restarts the timer, since it says nothing, and
+//! leaves a raised alarm standing (a comm loss neither clears it nor raises it again).
 //!
 //! What the interlocks do with an alarm is [`super::interlock`]'s (its module header).
 //!
@@ -168,7 +169,13 @@ impl Discrepancies {
         for a in Actuator::ALL {
             let i = a.index();
             let commanded = self.commanded[i];
-            let disagreement = match a.feedback(inputs).get().flatten() {
+            let Some(feedback) = a.feedback(inputs).get() else {
+                // Not good: it says nothing. The timer restarts, a raised alarm stands (a
+                // comm loss is no agreement, and must not raise the alarm a second time).
+                self.timers[i] = 0;
+                continue;
+            };
+            let disagreement = match feedback {
                 Some(true) if !commanded => Some(Disagreement::RunsWhenOff),
                 Some(false) if commanded => Some(Disagreement::StoppedWhenOn),
                 _ => None,
@@ -271,6 +278,37 @@ mod tests {
             d.observe(&ProcessInputs::good_default());
         }
         assert_eq!(d.counts().total(), 0);
+    }
+
+    /// A raised alarm stands through feedback that is not good (a comm loss): it is neither
+    /// cleared nor raised again, and clears only at a good, agreeing reading.
+    #[test]
+    fn a_raised_alarm_stands_through_a_bad_feedback() {
+        let mut d = Discrepancies::new(0.3, 0.1);
+        d.written(&Commands::OFF);
+        let mut bad = belt_feedback(true);
+        bad.belt_conveyor_running.good = false;
+        // (scan, feedback, alarm raised after it, alarms counted)
+        let table = [
+            (0, belt_feedback(true), false, 0),
+            (1, belt_feedback(true), false, 0),
+            (2, belt_feedback(true), true, 1),
+            (3, bad, true, 1),
+            (4, bad, true, 1),
+            (5, belt_feedback(true), true, 1),
+            (6, belt_feedback(true), true, 1),
+            (7, belt_feedback(true), true, 1),
+            (8, belt_feedback(false), false, 1),
+        ];
+        for (scan, inputs, raised, count) in table {
+            d.observe(&inputs);
+            assert_eq!(
+                d.alarm(Actuator::BeltConveyor).is_some(),
+                raised,
+                "scan {scan}"
+            );
+            assert_eq!(d.counts().get(Actuator::BeltConveyor), count, "scan {scan}");
+        }
     }
 
     #[test]
