@@ -294,9 +294,21 @@ fn print_summary(r: &RunReport) {
         println!("  events dropped (queue full): {}", r.events_dropped);
     }
     println!(
-        "  energy {:.3} kJ (supply stations), {:.3} kJ (device total); delivered {:.3} L, spilled {:.3} L, shortfall {:.3} L",
-        r.energy_kj, r.energy_total_kj, r.volume_l, r.spill_l, r.shortfall_l
+        "  energy {:.3} kJ (supply stations), {:.3} kJ (device total); measured: delivered {:.3} L, spilled {:.3} L, shortfall {:.3} L, {} overflow events, {} overflow risks",
+        r.energy_kj,
+        r.energy_total_kj,
+        r.volume_l,
+        r.spill_l,
+        r.shortfall_l,
+        r.overflow_events,
+        r.overflow_risks
     );
+    if let Some(d) = &r.device {
+        println!(
+            "  as the device reported (evaluation only): delivered {:.3} L, spilled {:.3} L, shortfall {:.3} L",
+            d.volume_l, d.spill_l, d.shortfall_l
+        );
+    }
     for (k, p) in r.pump_cycles.iter().enumerate() {
         let opt = |v: Option<f64>, digits: usize| {
             v.map_or_else(|| "-".to_owned(), |x| format!("{x:.digits$}"))

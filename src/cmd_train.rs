@@ -175,12 +175,15 @@ fn print_summary(s: &Summary) {
             (None, _) => String::new(),
         };
         println!(
-            "  saving vs paper-baseline {:.2} % of a possible {:.2} %; vs rule {:.2} %; learner spill {:.3} L, shortfall {:.3} L (mean per seed); {settled}{resettled}",
+            "  saving vs paper-baseline {:.2} % of a possible {:.2} %; vs rule {:.2} %; learner spill {:.3} L, shortfall {:.3} L (mean per seed, as the device reported; measured {:.3} L, {:.3} L, {:.1} overflow events); {settled}{resettled}",
             m.energy_reduction_vs_paper_baseline_pct,
             m.possible_reduction_vs_paper_baseline_pct,
             m.energy_reduction_vs_rule_pct,
             m.learned.spill_l.mean,
             m.learned.shortfall_l.mean,
+            m.learned.measured_spill_l.mean,
+            m.learned.measured_shortfall_l.mean,
+            m.learned.overflow_events.mean,
         );
     };
     one("nominal", &s.main, false);

@@ -1,21 +1,27 @@
-//! The run's accounting in plant time, from the device's own meters: the run's totals,
-//! episodes, and the reward of eq. 35 ([`eq35`], the one place it is computed).
+//! The run's accounting in plant time: the run's totals, episodes, and the reward of eq. 35
+//! ([`eq35`], the one place it is computed).
 //!
-//! The device counts energy per actuator (electrical, and instrument air as an electrical
-//! equivalent, eq. 31–34) and volumes delivered, spilled, short and supplied, as unsigned
-//! 32-bit counters that wrap like real energy meters. A difference of two readings is
-//! `now.wrapping_sub(then)` in raw counts, times the io_map scale ([`Counter::since`]); it is
-//! right as long as less than 2^32 counts pass between the readings (429 MJ at 0.1 J, 4295 m³
-//! at 1 mL — far beyond one episode).
+//! Energy comes from the device's meters: energy per actuator (electrical, and instrument air
+//! as an electrical equivalent, eq. 31–34), unsigned 32-bit counters that wrap like real
+//! energy meters. A difference of two readings is `now.wrapping_sub(then)` in raw counts,
+//! times the io_map scale ([`Counter::since`]); it is right as long as less than 2^32 counts
+//! pass between the readings (429 MJ at 0.1 J — far beyond one episode).
+//!
+//! Volumes are the runtime's own estimates ([`VolumeEstimates`], measured by
+//! [`crate::control::volumes`] from the dosing scale, the levels and switches): no plant
+//! meters spilled litres or unmet demand. A device that does count volumes (the simulator's
+//! truth counters, evaluation only) is reported next to them ([`DeviceVolumes`]), never used.
 //!
 //! An episode is `episode_s` of plant time (15 s in the paper, section 5.4). Its record
 //! ([`EpisodeRecord`]) holds the energy per actuator and in total (kJ), the volume delivered,
-//! spilled and short (L) and the reward of eq. 35 over the episode:
+//! spilled and short (L, estimated; and as the device reported them, when mapped) and the
+//! reward of eq. 35 over the episode:
 //!
 //! `r = w_m · m − w_e · Σ e − w_p · p` (paper eq. 35), with `m` the volume delivered to the
 //! dosing demand (L), `Σ e` the energy of the supply stations' actuators (kJ: belt, vibration
 //! conveyor, vacuum pumps 1 and 2, electrical plus air as counted by the device), and `p` the
-//! overflow (spilled volume, L). A shortfall weight (default 0) can be added.
+//! overflow (spilled volume, L), `m` and `p` as estimated. A shortfall weight (default 0) can
+//! be added.
 //!
 //! The run's totals ([`EpisodeAccount::run`]) add up the meters' increase scan by scan, from
 //! each good reading to the next, so they span a comm loss and a device restart (a reset
@@ -70,11 +76,89 @@ impl MeterCounters {
             },
             energy_total_kj: total,
             air_counted,
-            delivered_l: self.volume_delivered.since(&earlier.volume_delivered),
-            spilled_l: self.volume_spilled.since(&earlier.volume_spilled),
-            shortfall_l: self.volume_shortfall.since(&earlier.volume_shortfall),
-            supplied_l: self.volume_supplied.since(&earlier.volume_supplied),
         }
+    }
+}
+
+/// The volume terms as the runtime estimates them from its sensors
+/// ([`crate::control::volumes`]), cumulative since the estimator started; an interval's are
+/// the difference of two readings ([`VolumeEstimates::since`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct VolumeEstimates {
+    /// Litres delivered to the demand (loss in weight on the dosing buffer).
+    pub delivered_l: f64,
+    /// Litres of demand not met (dosing buffer empty while there is demand).
+    pub shortfall_l: f64,
+    /// Litres spilled (estimated where the sensors allow; see the events).
+    pub spilled_l: f64,
+    /// Overflow events seen by the sensors (each counted at its start).
+    pub overflow_events: u64,
+    /// Discharges that ended on a full switch where no level could say whether they spilled.
+    pub overflow_risks: u64,
+}
+
+impl VolumeEstimates {
+    /// The increase since `earlier`.
+    pub fn since(&self, earlier: &VolumeEstimates) -> VolumeEstimates {
+        VolumeEstimates {
+            delivered_l: self.delivered_l - earlier.delivered_l,
+            shortfall_l: self.shortfall_l - earlier.shortfall_l,
+            spilled_l: self.spilled_l - earlier.spilled_l,
+            overflow_events: self.overflow_events.wrapping_sub(earlier.overflow_events),
+            overflow_risks: self.overflow_risks.wrapping_sub(earlier.overflow_risks),
+        }
+    }
+}
+
+/// The device's own volume counters (a simulator's truth), read in one scan: evaluation
+/// only, never used by the control program or the reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DeviceVolumeCounters {
+    /// Delivered by the rotary feeder.
+    pub delivered: Counter,
+    /// Spilled, all elements.
+    pub spilled: Counter,
+    /// Demand shortfall.
+    pub shortfall: Counter,
+}
+
+impl DeviceVolumeCounters {
+    /// The counters of a scan, if all are mapped and good.
+    pub fn of(inputs: &crate::process::ProcessInputs) -> Option<DeviceVolumeCounters> {
+        Some(DeviceVolumeCounters {
+            delivered: inputs.volume_delivered.get()?,
+            spilled: inputs.volume_spilled.get()?,
+            shortfall: inputs.volume_shortfall.get()?,
+        })
+    }
+
+    /// The increase since `earlier` (L).
+    pub fn since(&self, earlier: &DeviceVolumeCounters) -> DeviceVolumes {
+        DeviceVolumes {
+            volume_l: self.delivered.since(&earlier.delivered),
+            spill_l: self.spilled.since(&earlier.spilled),
+            shortfall_l: self.shortfall.since(&earlier.shortfall),
+        }
+    }
+}
+
+/// Volumes over an interval as the device reported them (the simulator's truth): evaluation
+/// only.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct DeviceVolumes {
+    /// Delivered (L).
+    pub volume_l: f64,
+    /// Spilled (L).
+    pub spill_l: f64,
+    /// Demand shortfall (L).
+    pub shortfall_l: f64,
+}
+
+impl DeviceVolumes {
+    fn add(&mut self, d: &DeviceVolumes) {
+        self.volume_l += d.volume_l;
+        self.spill_l += d.spill_l;
+        self.shortfall_l += d.shortfall_l;
     }
 }
 
@@ -109,7 +193,7 @@ impl ActuatorEnergy {
     }
 }
 
-/// The meters' increase over an interval.
+/// The energy meters' increase over an interval.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct Meters {
     /// Energy per actuator (kJ).
@@ -118,14 +202,6 @@ pub struct Meters {
     pub energy_total_kj: f64,
     /// Whether the device counted instrument air in its total.
     pub air_counted: bool,
-    /// Volume delivered to the demand (L).
-    pub delivered_l: f64,
-    /// Volume spilled (L).
-    pub spilled_l: f64,
-    /// Demand shortfall (L).
-    pub shortfall_l: f64,
-    /// Volume supplied into buffer 1 (L).
-    pub supplied_l: f64,
 }
 
 impl Meters {
@@ -134,10 +210,6 @@ impl Meters {
         self.energy_kj.add(&d.energy_kj);
         self.energy_total_kj += d.energy_total_kj;
         self.air_counted = d.air_counted;
-        self.delivered_l += d.delivered_l;
-        self.spilled_l += d.spilled_l;
-        self.shortfall_l += d.shortfall_l;
-        self.supplied_l += d.supplied_l;
     }
 }
 
@@ -169,16 +241,16 @@ impl Default for RewardWeights {
 }
 
 impl RewardWeights {
-    /// Reward of eq. 35 over the interval `m` ([`eq35`] with `m` the litres delivered), less
-    /// the shortfall term.
-    pub fn reward(&self, m: &Meters) -> f64 {
+    /// Reward of eq. 35 over an interval with energy `e` and estimated volumes `v` ([`eq35`]
+    /// with `m` the litres delivered), less the shortfall term.
+    pub fn reward(&self, e: &Meters, v: &VolumeEstimates) -> f64 {
         let w = Eq35Weights {
             w_m: self.per_litre_delivered,
             w_e: self.per_kj,
             w_p: self.per_litre_spilled,
         };
-        eq35(w, m.delivered_l, m.energy_kj.supply_kj(), m.spilled_l)
-            - self.per_litre_short * m.shortfall_l
+        eq35(w, v.delivered_l, e.energy_kj.supply_kj(), v.spilled_l)
+            - self.per_litre_short * v.shortfall_l
     }
 }
 
@@ -215,13 +287,20 @@ pub struct EpisodeRecord {
     pub energy_kj: f64,
     /// The device's total counted energy (kJ), rotary feeder included.
     pub energy_total_kj: f64,
-    /// Volume delivered (L).
+    /// Volume delivered (L), as the runtime measured it.
     pub volume_l: f64,
-    /// Volume spilled (L).
+    /// Volume spilled (L), as the runtime estimated it.
     pub spill_l: f64,
-    /// Demand shortfall (L).
+    /// Demand shortfall (L), as the runtime estimated it.
     pub shortfall_l: f64,
-    /// Reward of eq. 35 over the episode.
+    /// Overflow events the runtime's sensors saw.
+    pub overflow_events: u64,
+    /// Discharges onto a full switch that no level could judge.
+    pub overflow_risks: u64,
+    /// The volumes as the device reported them (evaluation only: a simulator's truth), when
+    /// its counters are mapped and were good at both ends.
+    pub device: Option<DeviceVolumes>,
+    /// Reward of eq. 35 over the episode (from the runtime's measurements).
     pub reward: f64,
     /// Meters good at both ends and every input good in every scan.
     pub good: bool,
@@ -247,10 +326,28 @@ pub struct EpisodeAccount {
     index: u64,
     start_s: Option<f64>,
     start_meters: Option<MeterCounters>,
+    start_volumes: VolumeEstimates,
+    start_device: Option<DeviceVolumeCounters>,
     all_good: bool,
     totals: EpisodeTotals,
     last_meters: Option<MeterCounters>,
+    last_device: Option<DeviceVolumeCounters>,
     run: Meters,
+    run_volumes: VolumeEstimates,
+    run_device: Option<DeviceVolumes>,
+}
+
+/// What the account reads in one scan.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AccountInputs<'a> {
+    /// The energy meters, if good.
+    pub meters: Option<&'a MeterCounters>,
+    /// The runtime's volume estimates so far (cumulative).
+    pub volumes: VolumeEstimates,
+    /// The device's volume counters, if mapped and good (evaluation only).
+    pub device: Option<DeviceVolumeCounters>,
+    /// Every input of the scan was good.
+    pub inputs_good: bool,
 }
 
 impl EpisodeAccount {
@@ -266,32 +363,45 @@ impl EpisodeAccount {
             index: 0,
             start_s: None,
             start_meters: None,
+            start_volumes: VolumeEstimates::default(),
+            start_device: None,
             all_good: true,
             totals: EpisodeTotals::default(),
             last_meters: None,
+            last_device: None,
             run: Meters::default(),
+            run_volumes: VolumeEstimates::default(),
+            run_device: None,
         }
     }
 
-    /// Account one scan at plant time `now_s` (`meters`: the scan's readings if good);
-    /// returns the record of an episode that ended.
+    /// Account one scan at plant time `now_s`; returns the record of an episode that ended.
     ///
     /// An episode ends at the first scan at or after its start + `episode_s` (1 µs rounding
-    /// allowance); that scan's meters close it and open the next.
-    pub fn scan(
-        &mut self,
-        now_s: f64,
-        meters: Option<&MeterCounters>,
-        inputs_good: bool,
-    ) -> Option<EpisodeRecord> {
+    /// allowance); that scan's readings close it and open the next.
+    pub fn scan(&mut self, now_s: f64, inputs: AccountInputs<'_>) -> Option<EpisodeRecord> {
+        let AccountInputs {
+            meters,
+            volumes,
+            device,
+            inputs_good,
+        } = inputs;
         if let Some(now) = meters {
             if let Some(last) = &self.last_meters {
                 self.run.add(&now.since(last));
             }
             self.last_meters = Some(*now);
         }
+        self.run_volumes = volumes;
+        if let Some(now) = device {
+            let run = self.run_device.get_or_insert_with(DeviceVolumes::default);
+            if let Some(last) = &self.last_device {
+                run.add(&now.since(last));
+            }
+            self.last_device = Some(now);
+        }
         let Some(start_s) = self.start_s else {
-            self.open(now_s, meters);
+            self.open(now_s, &inputs);
             self.all_good &= inputs_good;
             return None;
         };
@@ -305,6 +415,7 @@ impl EpisodeAccount {
         };
         let good = self.all_good && m.is_some();
         let m = m.unwrap_or_default();
+        let v = volumes.since(&self.start_volumes);
         let record = EpisodeRecord {
             index: self.index,
             start_s,
@@ -312,10 +423,16 @@ impl EpisodeAccount {
             energy_by_actuator_kj: m.energy_kj,
             energy_kj: m.energy_kj.supply_kj(),
             energy_total_kj: m.energy_total_kj,
-            volume_l: m.delivered_l,
-            spill_l: m.spilled_l,
-            shortfall_l: m.shortfall_l,
-            reward: self.weights.reward(&m),
+            volume_l: v.delivered_l,
+            spill_l: v.spilled_l,
+            shortfall_l: v.shortfall_l,
+            overflow_events: v.overflow_events,
+            overflow_risks: v.overflow_risks,
+            device: match (device, self.start_device) {
+                (Some(end), Some(start)) => Some(end.since(&start)),
+                _ => None,
+            },
+            reward: self.weights.reward(&m, &v),
             good,
         };
         let t = &mut self.totals;
@@ -323,14 +440,16 @@ impl EpisodeAccount {
         t.good_episodes += u64::from(good);
         t.reward += record.reward;
         self.index += 1;
-        self.open(now_s, meters);
+        self.open(now_s, &inputs);
         self.all_good &= inputs_good;
         Some(record)
     }
 
-    fn open(&mut self, now_s: f64, meters: Option<&MeterCounters>) {
+    fn open(&mut self, now_s: f64, inputs: &AccountInputs<'_>) {
         self.start_s = Some(now_s);
-        self.start_meters = meters.copied();
+        self.start_meters = inputs.meters.copied();
+        self.start_volumes = inputs.volumes;
+        self.start_device = inputs.device;
         self.all_good = true;
     }
 
@@ -343,6 +462,17 @@ impl EpisodeAccount {
     /// next (`air_counted`: as last read).
     pub fn run(&self) -> &Meters {
         &self.run
+    }
+
+    /// The runtime's volume estimates over the run so far.
+    pub fn run_volumes(&self) -> &VolumeEstimates {
+        &self.run_volumes
+    }
+
+    /// The device's volume counters' increase over the run so far, scan by scan from each
+    /// good reading to the next (None: never mapped and good). Evaluation only.
+    pub fn run_device(&self) -> Option<&DeviceVolumes> {
+        self.run_device.as_ref()
     }
 
     /// Episode length (s).
@@ -359,7 +489,7 @@ mod tests {
         Counter { raw, scale }
     }
 
-    fn meters(e: u32, air: u32, total: u32, ml: [u32; 3], air_counted: bool) -> MeterCounters {
+    fn meters(e: u32, air: u32, total: u32, air_counted: bool) -> MeterCounters {
         MeterCounters {
             energy_belt_conveyor: c(e, 0.1),
             energy_vibration_conveyor: c(e, 0.1),
@@ -370,10 +500,6 @@ mod tests {
             air_energy_vacuum_pump_1: c(air, 0.1),
             air_energy_vacuum_pump_2: c(air, 0.1),
             energy_total: c(total, 0.1),
-            volume_delivered: c(ml[0], 0.001),
-            volume_spilled: c(ml[1], 0.001),
-            volume_shortfall: c(ml[2], 0.001),
-            volume_supplied: c(0, 0.001),
             air_counted,
         }
     }
@@ -396,8 +522,8 @@ mod tests {
     fn meters_add_air_only_when_the_device_counts_it() {
         // Each actuator +10 000 counts = 1 kJ electrical; each air counter +5 000 = 0.5 kJ.
         for (air_counted, vib, supply) in [(true, 1.5, 5.5), (false, 1.0, 4.0)] {
-            let a = meters(u32::MAX - 4_999, 0, 0, [0, 0, 0], air_counted);
-            let b = meters(5_000, 5_000, 65_000, [1_500, 20, 0], air_counted);
+            let a = meters(u32::MAX - 4_999, 0, 0, air_counted);
+            let b = meters(5_000, 5_000, 65_000, air_counted);
             let m = b.since(&a);
             assert!((m.energy_kj.vibration_conveyor - vib).abs() < 1e-9);
             assert!((m.energy_kj.belt_conveyor - 1.0).abs() < 1e-9);
@@ -407,7 +533,6 @@ mod tests {
                 "{air_counted}"
             );
             assert!((m.energy_total_kj - 6.5).abs() < 1e-9);
-            assert!((m.delivered_l - 1.5).abs() < 1e-12 && (m.spilled_l - 0.02).abs() < 1e-12);
         }
     }
 
@@ -421,10 +546,13 @@ mod tests {
                 vacuum_pump_2: 6.5,
                 rotary_feeder: 3.0, // not the supply stations': not in the reward
             },
+            ..Meters::default()
+        };
+        let v = VolumeEstimates {
             delivered_l: 1.5,
             spilled_l: 0.1,
             shortfall_l: 0.2,
-            ..Meters::default()
+            ..VolumeEstimates::default()
         };
         // (weights) -> reward: m·w_m − Σe·w_e − p·w_p − short·w_s
         let cases = [
@@ -440,7 +568,7 @@ mod tests {
             ),
         ];
         for (w, want) in cases {
-            assert!((w.reward(&m) - want).abs() < 1e-12, "{w:?}");
+            assert!((w.reward(&m, &v) - want).abs() < 1e-12, "{w:?}");
         }
     }
 
@@ -448,12 +576,25 @@ mod tests {
     fn episodes_are_cut_every_15_s_of_plant_time() {
         let mut acc = EpisodeAccount::new(15.0, RewardWeights::default());
         let mut records = Vec::new();
-        // 10 ms scans for 46 s; delivered 1 mL per scan; one bad scan at 20 s.
+        // 10 ms scans for 46 s; delivered 1 mL per scan (estimated; the device's counter
+        // says 2 mL: reported next to it, never in the reward); one bad scan at 20 s.
         for k in 0..=4600u32 {
             let now = f64::from(k) * 0.01;
-            let m = meters(0, 0, 0, [k, 0, 0], false);
+            let m = meters(0, 0, 0, false);
             let good = k != 2000;
-            if let Some(r) = acc.scan(now, Some(&m), good) {
+            let inputs = AccountInputs {
+                meters: Some(&m),
+                volumes: VolumeEstimates {
+                    delivered_l: f64::from(k) * 0.001,
+                    ..VolumeEstimates::default()
+                },
+                device: Some(DeviceVolumeCounters {
+                    delivered: c(2 * k, 0.001),
+                    ..DeviceVolumeCounters::default()
+                }),
+                inputs_good: good,
+            };
+            if let Some(r) = acc.scan(now, inputs) {
                 records.push(r);
             }
         }
@@ -465,6 +606,8 @@ mod tests {
         for r in &records {
             assert!((r.length_s - 15.0).abs() < 1e-9);
             assert!((r.volume_l - 1.5).abs() < 1e-9, "{}", r.volume_l);
+            let device = r.device.expect("device counters mapped");
+            assert!((device.volume_l - 3.0).abs() < 1e-9, "{device:?}");
             assert!((r.reward - 15.0).abs() < 1e-9);
         }
         assert_eq!(
@@ -475,12 +618,21 @@ mod tests {
         assert_eq!(acc.totals().good_episodes, 2);
         assert!((acc.totals().reward - 45.0).abs() < 1e-9);
         // The run's total counts every scan, the unfinished episode's too: 4600 mL.
-        assert!((acc.run().delivered_l - 4.6).abs() < 1e-9);
-        // Missing meters at the end of an episode: not good.
+        assert!((acc.run_volumes().delivered_l - 4.6).abs() < 1e-9);
+        let run_device = acc.run_device().expect("mapped").volume_l;
+        assert!((run_device - 9.2).abs() < 1e-9, "{run_device}");
+        // Missing meters at the end of an episode: not good; no device counters: none.
         let mut acc = EpisodeAccount::new(1.0, RewardWeights::default());
-        let m = meters(0, 0, 0, [0, 0, 0], false);
-        assert!(acc.scan(0.0, Some(&m), true).is_none());
-        let r = acc.scan(1.0, None, true).expect("episode end");
+        let m = meters(0, 0, 0, false);
+        let at = |meters| AccountInputs {
+            meters,
+            inputs_good: true,
+            ..AccountInputs::default()
+        };
+        assert!(acc.scan(0.0, at(Some(&m))).is_none());
+        let r = acc.scan(1.0, at(None)).expect("episode end");
         assert!(!r.good);
+        assert_eq!(r.device, None);
+        assert!(acc.run_device().is_none());
     }
 }

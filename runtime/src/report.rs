@@ -7,7 +7,7 @@
 use serde::Serialize;
 
 use crate::control::{DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
-use crate::episode::{ActuatorEnergy, EpisodeRecord};
+use crate::episode::{ActuatorEnergy, DeviceVolumes, EpisodeRecord};
 use crate::image::OutputError;
 use crate::process::CounterFault;
 use crate::stats::Percentiles;
@@ -159,12 +159,19 @@ pub struct RunReport {
     pub energy_by_actuator_kj: ActuatorEnergy,
     /// The device's total counted energy over the run (kJ), rotary feeder included.
     pub energy_total_kj: f64,
-    /// Volume delivered (L).
+    /// Volume delivered (L), as the runtime measured it (loss in weight on the dosing buffer).
     pub volume_l: f64,
-    /// Volume spilled (L).
+    /// Volume spilled (L), as the runtime estimated it from its level sensors and switches.
     pub spill_l: f64,
-    /// Demand shortfall (L).
+    /// Demand shortfall (L), as the runtime estimated it from the dosing buffer.
     pub shortfall_l: f64,
+    /// Overflow events the runtime's sensors saw.
+    pub overflow_events: u64,
+    /// Discharges onto a full switch that no level could judge.
+    pub overflow_risks: u64,
+    /// The volumes as the device reported them over the run (evaluation only: a simulator's
+    /// truth), when its volume counters are mapped.
+    pub device: Option<DeviceVolumes>,
     /// Finished episodes.
     pub episodes: u64,
     /// Of which with all inputs good.

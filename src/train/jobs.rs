@@ -34,14 +34,26 @@ pub struct EpisodeLine {
     pub supply_energy_kj: f64,
     /// Energy corrected for the change of stock (kJ).
     pub energy_corrected_kj: f64,
-    /// Volume delivered (L).
+    /// Volume delivered (L), as the device reported it (the simulator's truth, evaluation
+    /// only); the runtime's measurement when the device's counters are not mapped
+    /// (`volumes_from`).
     pub volume_l: f64,
-    /// Reward of eq. 35 (runtime's weights) over the episode.
+    /// Reward of eq. 35 (runtime's weights) over the episode, from the runtime's measurements.
     pub reward: f64,
-    /// Spilled (L).
+    /// Spilled (L), as the device reported it (as `volume_l`).
     pub spill_l: f64,
-    /// Demand shortfall (L).
+    /// Demand shortfall (L), as the device reported it (as `volume_l`).
     pub shortfall_l: f64,
+    /// Where `volume_l`, `spill_l` and `shortfall_l` come from: `device` or `measured`.
+    pub volumes_from: &'static str,
+    /// Volume delivered as the runtime measured it (L; what its reward used).
+    pub measured_volume_l: f64,
+    /// Spilled as the runtime estimated it (L).
+    pub measured_spill_l: f64,
+    /// Demand shortfall as the runtime estimated it (L).
+    pub measured_shortfall_l: f64,
+    /// Overflow events the runtime's sensors saw.
+    pub overflow_events: u64,
     /// Per vacuum pump: cycles that ended in the episode.
     pub pump_cycles: [u64; 2],
     /// Per vacuum pump: summed on-time of those cycles (s).
@@ -97,10 +109,19 @@ fn lines_of(
                 energy_kj: r.energy_total_kj,
                 supply_energy_kj: r.energy_kj,
                 energy_corrected_kj: corrected,
-                volume_l: r.volume_l,
+                volume_l: r.device.map_or(r.volume_l, |d| d.volume_l),
                 reward: r.reward,
-                spill_l: r.spill_l,
-                shortfall_l: r.shortfall_l,
+                spill_l: r.device.map_or(r.spill_l, |d| d.spill_l),
+                shortfall_l: r.device.map_or(r.shortfall_l, |d| d.shortfall_l),
+                volumes_from: if r.device.is_some() {
+                    "device"
+                } else {
+                    "measured"
+                },
+                measured_volume_l: r.volume_l,
+                measured_spill_l: r.spill_l,
+                measured_shortfall_l: r.shortfall_l,
+                overflow_events: r.overflow_events,
                 pump_cycles,
                 pump_on_s,
                 energy_by_actuator_kj: r.energy_by_actuator_kj,
@@ -297,13 +318,13 @@ fn mean_on(l: &EpisodeLine, pump: usize) -> String {
 pub fn write_csv(path: &Path, results: &[JobResult]) -> anyhow::Result<()> {
     use std::fmt::Write as _;
     let mut s = String::from(
-        "controller,seed,episode,energy_kj,supply_energy_kj,energy_corrected_kj,volume_l,reward,spill_l,shortfall_l,vacuum_pump_1_cycles,vacuum_pump_1_mean_on_s,vacuum_pump_2_cycles,vacuum_pump_2_mean_on_s,energy_belt_conveyor_kj,energy_vibration_conveyor_kj,energy_vacuum_pump_1_kj,energy_vacuum_pump_2_kj,energy_rotary_feeder_kj\n",
+        "controller,seed,episode,energy_kj,supply_energy_kj,energy_corrected_kj,volume_l,reward,spill_l,shortfall_l,vacuum_pump_1_cycles,vacuum_pump_1_mean_on_s,vacuum_pump_2_cycles,vacuum_pump_2_mean_on_s,energy_belt_conveyor_kj,energy_vibration_conveyor_kj,energy_vacuum_pump_1_kj,energy_vacuum_pump_2_kj,energy_rotary_feeder_kj,volumes_from,measured_volume_l,measured_spill_l,measured_shortfall_l,overflow_events\n",
     );
     for j in results {
         for l in &j.lines {
             let _ = writeln!(
                 s,
-                "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.6},{:.6},{:.6},{}",
                 l.controller,
                 l.seed,
                 l.episode,
@@ -322,7 +343,12 @@ pub fn write_csv(path: &Path, results: &[JobResult]) -> anyhow::Result<()> {
                 l.energy_by_actuator_kj.vibration_conveyor,
                 l.energy_by_actuator_kj.vacuum_pump_1,
                 l.energy_by_actuator_kj.vacuum_pump_2,
-                l.energy_by_actuator_kj.rotary_feeder
+                l.energy_by_actuator_kj.rotary_feeder,
+                l.volumes_from,
+                l.measured_volume_l,
+                l.measured_spill_l,
+                l.measured_shortfall_l,
+                l.overflow_events
             );
         }
     }

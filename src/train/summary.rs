@@ -26,10 +26,19 @@ pub struct ControllerSummary {
     pub energy_j_per_l: Stat,
     /// `energy_j_per_l` over the limit.
     pub energy_vs_limit: Stat,
-    /// Spilled over the whole run (L).
+    /// Spilled over the whole run (L), as the device reported it (the simulator's truth).
     pub spill_l: Stat,
-    /// Demand shortfall over the whole run (L).
+    /// Demand shortfall over the whole run (L), as the device reported it.
     pub shortfall_l: Stat,
+    /// Spilled over the whole run (L), as the runtime estimated it (what its reward used).
+    pub measured_spill_l: Stat,
+    /// Demand shortfall over the whole run (L), as the runtime estimated it.
+    pub measured_shortfall_l: Stat,
+    /// Overflow events over the whole run, as the runtime's sensors saw them.
+    pub overflow_events: Stat,
+    /// Largest relative error of an episode's measured delivered litres against the
+    /// device's, over the whole run (episodes that delivered at least 0.1 L).
+    pub measured_volume_max_rel_error: Stat,
     /// Reward (eq. 35, runtime weights) per episode over the window.
     pub reward_per_episode: Stat,
     /// Mean on-time of vacuum pump 1's cycles over the window (s): what the controller
@@ -143,6 +152,7 @@ fn summarize_controller(
     let mut jl = Vec::new();
     let mut sp = Vec::new();
     let mut sh = Vec::new();
+    let (mut msp, mut msh, mut ev, mut vr) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut rw = Vec::new();
     let mut on = [Vec::new(), Vec::new()];
     let mut by: [Vec<f64>; 5] = Default::default();
@@ -173,6 +183,16 @@ fn summarize_controller(
         }
         sp.push(j.lines.iter().map(|l| l.spill_l).sum());
         sh.push(j.lines.iter().map(|l| l.shortfall_l).sum());
+        msp.push(j.lines.iter().map(|l| l.measured_spill_l).sum());
+        msh.push(j.lines.iter().map(|l| l.measured_shortfall_l).sum());
+        ev.push(j.lines.iter().map(|l| l.overflow_events as f64).sum());
+        vr.push(
+            j.lines
+                .iter()
+                .filter(|l| l.volume_l >= 0.1)
+                .map(|l| ((l.measured_volume_l - l.volume_l) / l.volume_l).abs())
+                .fold(0.0, f64::max),
+        );
     }
     let ratio: Vec<f64> = jl.iter().map(|x| x / limit_j_per_l).collect();
     ControllerSummary {
@@ -184,6 +204,10 @@ fn summarize_controller(
         energy_vs_limit: Stat::of(&ratio),
         spill_l: Stat::of(&sp),
         shortfall_l: Stat::of(&sh),
+        measured_spill_l: Stat::of(&msp),
+        measured_shortfall_l: Stat::of(&msh),
+        overflow_events: Stat::of(&ev),
+        measured_volume_max_rel_error: Stat::of(&vr),
         reward_per_episode: Stat::of(&rw),
         vacuum_pump_1_mean_on_s: Stat::of(&on[0]),
         vacuum_pump_2_mean_on_s: Stat::of(&on[1]),

@@ -16,7 +16,9 @@
 //! 3. every scan the [`interlock`]s have the last word, whatever the controller
 //!    (paper section 5.1: "interlocks to avoid buffer overflows are implemented at the basic
 //!    PLC level"); the sequence is told what was applied;
-//! 4. every scan each pump's cycle is measured ([`PumpCycle`]: on-time, energy, litres).
+//! 4. every scan each pump's cycle is measured ([`PumpCycle`]: on-time, energy, litres),
+//!    and the volume terms of eq. 35 are estimated from the sensors ([`volumes`]: delivered,
+//!    unmet demand, overflow), for the reward and the episode account.
 //!
 //! Modules: the controllers [`paper_baseline`], [`rule`] and [`learned`] (with [`retained`],
 //! its weights kept on disk); [`sequence`]; [`interlock`], with [`discrepancy`] (actuators
@@ -42,10 +44,11 @@ mod pump_cycle;
 pub mod retained;
 pub mod rule;
 pub mod sequence;
+pub mod volumes;
 
 use serde::{Deserialize, Serialize};
 
-use crate::episode::RewardWeights;
+use crate::episode::{RewardWeights, VolumeEstimates};
 pub use crate::process::{ProcessInputs, Signal};
 pub use discrepancy::{Actuator, Disagreement, Discrepancies, DiscrepancyAlarms};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
@@ -55,6 +58,7 @@ use pump_cycle::CycleMeter;
 pub use pump_cycle::{PumpCycle, PumpCycleTotals};
 pub use rule::{Rule, RuleConfig};
 pub use sequence::{PumpPhase, Sequence};
+pub use volumes::VolumeEstimator;
 
 /// A decision: the paper's actions (Table 1).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -180,6 +184,9 @@ pub struct PeriodOutcome {
     /// Per vacuum pump (1, 2): the cycle whose discharge completed in the period, if any
     /// (the last one, should a decision period be longer than a pump's shortest cycle).
     pub pump_cycles: [Option<PumpCycle>; 2],
+    /// The volume terms of eq. 35 over the period, as the control program estimated them
+    /// from its sensors ([`volumes`]).
+    pub volumes: VolumeEstimates,
 }
 
 /// A control strategy: maps the input image to decisions every decision period.
@@ -281,6 +288,8 @@ struct PeriodAccumulator {
     /// The meters were good at the period's start.
     start_meters_good: bool,
     start_s: f64,
+    /// The volume estimates at the period's start.
+    start_volumes: VolumeEstimates,
 }
 
 /// The control program: controller every `K` scans, sequence and interlocks every scan.
@@ -299,6 +308,7 @@ pub struct ControlProgram<C> {
     cycle_meters: [CycleMeter; 2],
     vibration_on_last_scan: bool,
     cycle_totals: [PumpCycleTotals; 2],
+    volumes: VolumeEstimator,
 }
 
 impl<C: Controller> ControlProgram<C> {
@@ -318,11 +328,13 @@ impl<C: Controller> ControlProgram<C> {
             cycle_meters: [CycleMeter::Idle; 2],
             vibration_on_last_scan: false,
             cycle_totals: [PumpCycleTotals::default(); 2],
+            volumes: VolumeEstimator::new(&config.plant),
         }
     }
 
     /// One scan at plant time `now_s`: returns the commands to write (post-interlock).
     pub fn scan(&mut self, now_s: f64, inputs: &ProcessInputs) -> Commands {
+        self.volumes.scan(now_s, inputs);
         if self.scan_in_period == 0 {
             let outcome = self.close_period(inputs, now_s);
             self.current = self
@@ -335,6 +347,7 @@ impl<C: Controller> ControlProgram<C> {
                 all_good: true,
                 start_meters_good: inputs.meters.good,
                 start_s: now_s,
+                start_volumes: *self.volumes.totals(),
                 ..PeriodAccumulator::default()
             };
         }
@@ -357,6 +370,7 @@ impl<C: Controller> ControlProgram<C> {
         ];
         self.measure_cycles(now_s, inputs, started, ended, forced);
         self.vibration_on_last_scan = applied.vibration_conveyor_on;
+        self.volumes.applied(now_s, &applied);
         self.record(inputs, &wanted, &applied, ended);
         self.scan_in_period += 1;
         if self.scan_in_period >= self.scans_per_decision {
@@ -495,6 +509,7 @@ impl<C: Controller> ControlProgram<C> {
             period_s: (now_s - p.start_s).max(0.0),
             scans: p.scans,
             pump_cycles: p.pump_cycles,
+            volumes: self.volumes.totals().since(&p.start_volumes),
         })
     }
 
@@ -516,6 +531,11 @@ impl<C: Controller> ControlProgram<C> {
     /// Vacuum pump 1's and 2's cycles so far.
     pub fn pump_cycle_totals(&self) -> &[PumpCycleTotals; 2] {
         &self.cycle_totals
+    }
+
+    /// The volume terms of eq. 35 as estimated so far ([`volumes`]).
+    pub fn volumes(&self) -> &VolumeEstimates {
+        self.volumes.totals()
     }
 
     /// The outcome of the last closed decision period.

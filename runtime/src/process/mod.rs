@@ -100,10 +100,24 @@ process_image! {
         vibration_conveyor_running: Feedback, Optional else None;
         /// Vacuum pump 2 running (feedback). Unmapped: no feedback, not monitored.
         vacuum_pump_2_running: Feedback, Optional else None;
+        /// Rotary feeder speed (rpm): whether there is demand, and how the feeder's rate
+        /// changes while the dosing scale cannot measure it ([`crate::control::volumes`]).
+        /// Unmapped: NaN (unknown), the rate then held as last measured.
+        rotary_feeder_speed_rpm: Number = "rotary_feeder_speed", Optional else f64::NAN;
+        /// Volume delivered by the rotary feeder, as the device counts it. Evaluation only:
+        /// a simulator's truth, no plant meters it; the runtime measures its own
+        /// ([`crate::control::volumes`]).
+        volume_delivered: Counter, Reported;
+        /// Volume spilled, all elements, as the device counts it. Evaluation only.
+        volume_spilled: Counter, Reported;
+        /// Demand shortfall, as the device counts it. Evaluation only.
+        volume_shortfall: Counter, Reported;
+        /// Volume supplied into buffer 1, as the device counts it. Evaluation only.
+        volume_supplied: Counter, Reported;
     }
     groups {
-        /// The device's energy (J) and volume (L) counters (raw, wrapping), as read in one
-        /// scan; good when every counter the control program uses is.
+        /// The device's energy counters (J, raw, wrapping), as read in one scan; good when
+        /// every counter the control program uses is.
         meters: MeterCounters {
             /// Belt conveyor electrical energy.
             energy_belt_conveyor: Counter, Required;
@@ -123,14 +137,6 @@ process_image! {
             air_energy_vacuum_pump_2: Counter, Required;
             /// Total counted energy (electrical, plus air when the device counts it).
             energy_total: Counter, Required;
-            /// Volume delivered by the rotary feeder.
-            volume_delivered: Counter, Required;
-            /// Volume spilled, all elements.
-            volume_spilled: Counter, Required;
-            /// Demand shortfall.
-            volume_shortfall: Counter, Required;
-            /// Volume supplied into buffer 1.
-            volume_supplied: Counter, Required;
             /// The device counts instrument air in its total (status word, bit 2).
             /// Unmapped: air is taken as not counted.
             air_counted: StatusBit<2> = "status", Optional else false;

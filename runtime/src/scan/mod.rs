@@ -52,7 +52,7 @@ use core::time::Duration;
 use serde::Serialize;
 
 use crate::control::{Commands, ControlConfig, ControlProgram, Controller};
-use crate::episode::{EpisodeAccount, EpisodeRecord};
+use crate::episode::{AccountInputs, DeviceVolumeCounters, EpisodeAccount, EpisodeRecord};
 use crate::events::{Monitor, Observation, Phase, RequestFailure};
 use crate::image::{Image, OutputError};
 use crate::io_map::{IoMap, SignalId};
@@ -346,8 +346,12 @@ impl<C: Controller> Scanner<C> {
         let commands = self.program.scan(now_s, &inputs);
         let episode = self.account.scan(
             now_s,
-            inputs.meters.get().as_ref(),
-            inputs_good && !comm_lost,
+            AccountInputs {
+                meters: inputs.meters.get().as_ref(),
+                volumes: *self.program.volumes(),
+                device: DeviceVolumeCounters::of(&inputs),
+                inputs_good: inputs_good && !comm_lost,
+            },
         );
         if let Some(record) = episode {
             if self.episode_log.len() < self.episode_log.capacity() {
@@ -560,6 +564,7 @@ impl<C: Controller> Scanner<C> {
         let e = self.stats.exec.summary_us();
         let episodes = self.account.totals();
         let run = self.account.run();
+        let volumes = self.account.run_volumes();
         RunReport {
             controller: self.program.controller().name(),
             clock: self.config.clock.name(),
@@ -603,9 +608,12 @@ impl<C: Controller> Scanner<C> {
             energy_kj: run.energy_kj.supply_kj(),
             energy_by_actuator_kj: run.energy_kj,
             energy_total_kj: run.energy_total_kj,
-            volume_l: run.delivered_l,
-            spill_l: run.spilled_l,
-            shortfall_l: run.shortfall_l,
+            volume_l: volumes.delivered_l,
+            spill_l: volumes.spilled_l,
+            shortfall_l: volumes.shortfall_l,
+            overflow_events: volumes.overflow_events,
+            overflow_risks: volumes.overflow_risks,
+            device: self.account.run_device().copied(),
             episodes: episodes.episodes,
             good_episodes: episodes.good_episodes,
             episode_reward_sum: episodes.reward,

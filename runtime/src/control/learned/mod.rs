@@ -14,11 +14,13 @@
 //!   conveyor by the paper's per-decision actor.
 //! - **Reward** per decision period (eq. 35, `r = w_m·m − w_e·Σe − w_p·p`), with `Σe` the
 //!   supply stations' energy (kJ: belt, vibration conveyor, vacuum pumps; electrical and
-//!   instrument air as the device counts it, eq. 31–34) and `p` the spilled litres, both from
-//!   the device's meters. Three readings of the mass-flow term `m`:
+//!   instrument air as the device counts it, eq. 31–34, from its energy meters) and `p` the
+//!   spilled litres as the control program estimates them from its sensors
+//!   ([`crate::control::volumes`], like every volume term here). Three readings of the
+//!   mass-flow term `m`:
 //!   - [`RewardChoice::DemandRelative`] (default): `m = D − demand = −shortfall`, the litres
-//!     delivered measured against the litres demanded in the period (the device meters the
-//!     shortfall). It differs from the delivered volume `D` by the demanded volume, a
+//!     delivered measured against the litres demanded in the period (the unmet demand
+//!     estimated from the dosing buffer running empty while there is demand). It differs from the delivered volume `D` by the demanded volume, a
 //!     constant of the plant, so the optimal policy is the same; but an actor-critic whose
 //!     critic starts at zero sees TD errors biased upwards (by up to `w_m·D/(1−γ)`) while it
 //!     learns, and
@@ -82,7 +84,7 @@ use serde::Serialize;
 use learner::{Observation, Outcome, Range};
 
 use super::{Action, Controller, ControllerKind, PeriodOutcome, ProcessInputs};
-use crate::episode::{EpisodeRecord, MeterCounters, eq35};
+use crate::episode::{EpisodeRecord, MeterCounters, VolumeEstimates, eq35};
 
 mod config;
 pub use config::{
@@ -347,20 +349,31 @@ impl Learned {
     }
 
     /// The reward of the period from the last mark to `inputs` (None if it cannot be
-    /// measured).
-    fn reward(&self, inputs: &ProcessInputs, stock: &[f64; 4]) -> Option<f64> {
+    /// measured): energy from the meters, volumes as the control program estimated them over
+    /// the period (`volumes`).
+    fn reward(
+        &self,
+        inputs: &ProcessInputs,
+        volumes: &VolumeEstimates,
+        stock: &[f64; 4],
+    ) -> Option<f64> {
         let start = self.mark.meters?;
-        let m = inputs.meters.get()?.since(&start);
+        let e = inputs.meters.get()?.since(&start);
         let w = &self.config.reward;
         let moved = match w.kind {
-            RewardChoice::DemandRelative => -m.shortfall_l,
-            RewardChoice::Delivered => m.delivered_l,
+            RewardChoice::DemandRelative => -volumes.shortfall_l,
+            RewardChoice::Delivered => volumes.delivered_l,
             RewardChoice::ModuleFlow => {
                 let d = |k: usize| stock[k] - self.mark.stock_l[k];
-                5.0 * m.delivered_l + d(0) + 2.0 * d(1) + 3.0 * d(2) + 4.0 * d(3)
+                5.0 * volumes.delivered_l + d(0) + 2.0 * d(1) + 3.0 * d(2) + 4.0 * d(3)
             }
         };
-        let r = eq35(w.weights(), moved, m.energy_kj.supply_kj(), m.spilled_l);
+        let r = eq35(
+            w.weights(),
+            moved,
+            e.energy_kj.supply_kj(),
+            volumes.spilled_l,
+        );
         Some(r * self.config.reward_scale)
     }
 
@@ -460,7 +473,7 @@ impl Controller for Learned {
                 return Action::OFF;
             }
         };
-        let reward = self.reward(inputs, &stock);
+        let reward = previous.and_then(|p| self.reward(inputs, &p.volumes, &stock));
         let latched =
             self.config.priming_credit_when_latched || self.config.hyper.priming_cycle_credit;
         let took_effect = match previous {
