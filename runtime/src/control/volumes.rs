@@ -13,10 +13,12 @@
 //! While nothing feeds buffer 3, its scale's fall ÷ bulk density (`[plant]`
 //! `bulk_density_kg_per_l`) is exactly what the rotary feeder took out; differences of
 //! readings telescope, so a noisy or quantised scale errs by one reading per stretch, not per
-//! scan. Over those stretches the outflow rate is measured (over at least
-//! [`MIN_RATE_SPAN_S`], restarted every [`MAX_RATE_SPAN_S`] and whenever the feeder's speed
-//! changes), with the feeder's speed when mapped. While vacuum pump 2 may be feeding buffer 3 — applied on, or within the
-//! discharge time (`discharge_s`) after it switched off — the scale shows inflow minus
+//! scan. Over those scans the outflow rate is measured (the fall summed over at least
+//! [`MIN_RATE_SPAN_S`] of them, restarted every [`MAX_RATE_SPAN_S`] and whenever the
+//! feeder's speed changes), with the feeder's speed when mapped. While vacuum pump 2 may be
+//! feeding buffer 3 — applied on (past the first [`EVACUATION_FREE`] of its evacuation time,
+//! which conveys nothing with either kind of pump), or within the discharge time
+//! (`discharge_s`) after it switched off — the scale shows inflow minus
 //! outflow, and the outflow is taken as the rate last measured, scaled by the feeder's speed
 //! now against its speed then (the feeder's volumetric flow is proportional to its speed).
 //! This covers both kinds of vacuum pump without knowing which: a container pump discharges
@@ -70,8 +72,14 @@ pub const EMPTY_KG: f64 = 0.001;
 pub const SATURATED_PCT: f64 = 99.9;
 /// Shortest stretch of pure outflow the dosing buffer's outflow rate is measured over (s).
 pub const MIN_RATE_SPAN_S: f64 = 2.0;
+/// Shortest stretch the first outflow rate of a run is measured over (s), superseded once
+/// [`MIN_RATE_SPAN_S`] is reached.
+pub const FIRST_RATE_SPAN_S: f64 = 0.5;
 /// Longest stretch an outflow rate is averaged over before its measurement restarts (s).
 pub const MAX_RATE_SPAN_S: f64 = 10.0;
+/// The part of a vacuum pump's data-sheet evacuation time (`[plant]` `evacuation_s`) taken
+/// as surely conveying nothing: a margin for a pump that evacuates faster.
+pub const EVACUATION_FREE: f64 = 0.8;
 /// Shortest rise a mini hopper's inflow rate is learned from (s).
 const MIN_RISE_S: f64 = 1.0;
 
@@ -82,8 +90,9 @@ struct Dosing {
     last: Option<(f64, f64)>,
     /// Pump 2 may have fed buffer 3 since `last`.
     fed_since_last: bool,
-    /// The stretch of pure outflow the rate is being measured over: start (s), weight (kg),
-    /// the feeder's speed (rpm; NaN unknown).
+    /// The pure outflow the rate is being measured over: the scale's fall (kg) and the time
+    /// (s) summed over the scans nothing fed the buffer, at the feeder's speed (rpm; NaN
+    /// unknown).
     span: Option<(f64, f64, f64)>,
     /// The outflow rate last measured (L/s), and the feeder's speed then (rpm; NaN unknown).
     rate: Option<(f64, f64)>,
@@ -244,6 +253,8 @@ pub struct VolumeEstimator {
     applied_s: Option<f64>,
     /// Plant time pump 1 and 2 were last applied on.
     last_on_s: [Option<f64>; 2],
+    /// Plant time pump 1 and 2 were switched on (while on).
+    on_since_s: [Option<f64>; 2],
     dosing: Dosing,
     hoppers: [Hopper; 2],
     discharges: [Discharge; 2],
@@ -258,6 +269,7 @@ impl VolumeEstimator {
             applied: Commands::OFF,
             applied_s: None,
             last_on_s: [None; 2],
+            on_since_s: [None; 2],
             dosing: Dosing::default(),
             hoppers: [
                 Hopper::new(plant.belt_conveyor.l_per_s_per_rpm()),
@@ -277,13 +289,17 @@ impl VolumeEstimator {
     pub fn applied(&mut self, now_s: f64, commands: &Commands) {
         self.applied = *commands;
         self.applied_s = Some(now_s);
-        for (last, on) in self
+        for ((last, since), on) in self
             .last_on_s
             .iter_mut()
+            .zip(&mut self.on_since_s)
             .zip([commands.vacuum_pump_1_on, commands.vacuum_pump_2_on])
         {
             if on {
                 *last = Some(now_s);
+                since.get_or_insert(now_s);
+            } else {
+                *since = None;
             }
         }
     }
@@ -298,7 +314,18 @@ impl VolumeEstimator {
         let dt = (now_s - at).max(0.0);
         let held = self.applied;
         let discharge_s = self.plant.discharge_s + 1e-9;
-        let fed = |k: usize| self.last_on_s[k].is_some_and(|t| at - t <= discharge_s);
+        let on = [held.vacuum_pump_1_on, held.vacuum_pump_2_on];
+        let evacuation_s = [
+            self.plant.vacuum_pump_1.evacuation_s,
+            self.plant.vacuum_pump_2.evacuation_s,
+        ];
+        let fed = |k: usize| {
+            // The first part of a pump's evacuation conveys nothing, whichever its kind.
+            let evacuating = on[k]
+                && self.on_since_s[k]
+                    .is_some_and(|t| now_s - t <= EVACUATION_FREE * evacuation_s[k]);
+            !evacuating && self.last_on_s[k].is_some_and(|t| at - t <= discharge_s)
+        };
         let fed = [fed(0), fed(1)];
         let delivered_before = self.totals.delivered_l;
         self.dosing_scan(now_s, inputs, fed[1]);
@@ -416,7 +443,6 @@ impl VolumeEstimator {
                     // No rate measured yet: what the scale fell is surely gone out.
                     self.totals.delivered_l += ((w0 - w) / density).max(0.0);
                 }
-                d.span = None;
             } else {
                 let out_l = (w0 - w) / density;
                 self.totals.delivered_l += out_l;
@@ -426,28 +452,23 @@ impl VolumeEstimator {
                 if empty || w0 <= EMPTY_KG {
                     d.span = None;
                 } else {
-                    // A change of the feeder's speed starts a new stretch: a rate averaged
-                    // over two speeds would be credited to the second.
+                    // A change of the feeder's speed starts a new measurement: a rate
+                    // averaged over two speeds would be credited to the second.
+                    let speed = rpm.unwrap_or(f64::NAN);
                     let same_speed = |then: f64| match rpm {
                         Some(now) => (now - then).abs() <= 1e-3 * now.abs().max(1.0),
                         None => then.is_nan(),
                     };
-                    let speed = rpm.unwrap_or(f64::NAN);
-                    match d.span {
-                        Some((_, _, then)) if !same_speed(then) => {
-                            d.span = Some((t0, w0, speed));
-                        }
-                        None => d.span = Some((t0, w0, speed)),
-                        Some((ts, ws, _)) => {
-                            if now_s - ts >= MIN_RATE_SPAN_S {
-                                let q = ((ws - w) / density / (now_s - ts)).max(0.0);
-                                d.rate = Some((q, rpm.unwrap_or(f64::NAN)));
-                            }
-                            if now_s - ts >= MAX_RATE_SPAN_S {
-                                d.span = Some((now_s, w, speed));
-                            }
-                        }
+                    let (fall, time) = match d.span {
+                        Some((fall, time, then)) if same_speed(then) => (fall, time),
+                        _ => (0.0, 0.0),
+                    };
+                    let (fall, time) = (fall + (w0 - w), time + dt);
+                    // A first, provisional rate from a shorter stretch: better than none.
+                    if time >= MIN_RATE_SPAN_S || (d.rate.is_none() && time >= FIRST_RATE_SPAN_S) {
+                        d.rate = Some(((fall / density / time).max(0.0), speed));
                     }
+                    d.span = (time < MAX_RATE_SPAN_S).then_some((fall, time, speed));
                 }
             }
         }
