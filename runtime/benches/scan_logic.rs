@@ -31,7 +31,6 @@ fn inputs(k: u32) -> ProcessInputs {
         buffer_3_weight_kg: Signal::good(10.0 * phase),
         meters: Signal::good(MeterCounters {
             energy_total: counter(k.wrapping_mul(97)),
-            volume_delivered: counter(k),
             ..MeterCounters::default()
         }),
         ..ProcessInputs::good_default()

@@ -192,33 +192,38 @@ fn the_applied_action_reward_and_quality_of_a_period_are_reported() {
     };
     let mut program = ControlProgram::new(probe(action), &config, 0.01);
     let mut inputs = calm_inputs();
-    let meters = |energy_0p1j: u32, delivered_ml: u32, spilled_ml: u32| MeterCounters {
+    let meters = |energy_0p1j: u32| MeterCounters {
         energy_belt_conveyor: Counter {
             raw: energy_0p1j,
             scale: 0.1,
         },
-        volume_delivered: Counter {
+        ..MeterCounters::default()
+    };
+    // The device's volume counters (evaluation only): set, and never in the outcome.
+    let device = |inputs: &mut ProcessInputs, delivered_ml: u32, spilled_ml: u32| {
+        inputs.volume_delivered = Signal::good(Counter {
             raw: delivered_ml,
             scale: 0.001,
-        },
-        volume_spilled: Counter {
+        });
+        inputs.volume_spilled = Signal::good(Counter {
             raw: spilled_ml,
             scale: 0.001,
-        },
-        ..MeterCounters::default()
+        });
     };
     // Period 1 (scans 0..100): the belt counter wraps: u32::MAX - 4999 -> 5000 is 10 000
     // counts = 1000 J = 1 kJ; delivered 100 mL; spilled 0; mini hopper 1 at its limit from
     // scan 60 on: the belt is forced off for 40 of 100 scans.
     for s in 0..100u32 {
-        inputs.meters = Signal::good(meters(u32::MAX - 4999, 1000, 0));
+        inputs.meters = Signal::good(meters(u32::MAX - 4999));
+        device(&mut inputs, 1000, 0);
         inputs.mini_hopper_1_level_pct = Signal::good(if s < 60 { 50.0 } else { 91.0 });
         program.scan(f64::from(s) * 0.01, &inputs);
     }
     // Period 2 (scans 100..200): a bad input in one scan; meters at the end of period 1 are
     // read at scan 100.
     for s in 100..200u32 {
-        inputs.meters = Signal::good(meters(5000, 1100, 20));
+        inputs.meters = Signal::good(meters(5000));
+        device(&mut inputs, 1100, 20);
         inputs.mini_hopper_1_level_pct = Signal::good(50.0);
         inputs.buffer_2_full = if s == 150 {
             Signal::bad(false)
@@ -227,13 +232,17 @@ fn the_applied_action_reward_and_quality_of_a_period_are_reported() {
         };
         program.scan(f64::from(s) * 0.01, &inputs);
     }
-    inputs.meters = Signal::good(meters(5000, 1100, 20));
+    inputs.meters = Signal::good(meters(5000));
     program.scan(2.0, &inputs);
     let out = &program.controller().outcomes;
     assert_eq!(out.len(), 2);
 
     let p1 = out[0];
     assert!(p1.inputs_good);
+    // The device's volume counters moved; the control program's estimates (a constant
+    // scale, no overflow) did not: they are never read.
+    assert_eq!(p1.volumes.delivered_l, 0.0);
+    assert_eq!(p1.volumes.spilled_l, 0.0);
     assert_eq!(p1.scans, 100);
     assert!((p1.period_s - 1.0).abs() < 1e-9);
     assert!(p1.applied.overridden.belt_conveyor);

@@ -5,7 +5,7 @@ use runtime::control::learned::{Learned, LearnedConfig, StateChoice};
 use runtime::control::{
     Action, AppliedAction, Controller, Overrides, PeriodOutcome, ProcessInputs, Signal,
 };
-use runtime::episode::{Counter, MeterCounters};
+use runtime::episode::{Counter, MeterCounters, VolumeEstimates};
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -27,7 +27,6 @@ fn inputs(k: u32) -> ProcessInputs {
             energy_belt_conveyor: c(250 * k, 0.1),
             energy_vacuum_pump_1: c(1500 * k, 0.1),
             energy_total: c(2000 * k, 0.1),
-            volume_delivered: c(50 * k, 0.001),
             ..MeterCounters::default()
         }),
         ..ProcessInputs::good_default()
@@ -48,6 +47,11 @@ fn outcome(applied: Action, overridden: bool, good: bool) -> PeriodOutcome {
         period_s: 0.5,
         scans: 5,
         pump_cycles: [None; 2],
+        // 50 mL delivered per period, as the control program measured it.
+        volumes: VolumeEstimates {
+            delivered_l: 0.05,
+            ..VolumeEstimates::default()
+        },
     }
 }
 
