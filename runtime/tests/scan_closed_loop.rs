@@ -107,6 +107,7 @@ impl TinyPlant {
             "buffer_1_level",
             "buffer_2_level",
             "buffer_3_weight",
+            "rotary_feeder_speed",
             "energy_belt_conveyor",
             "energy_vibration_conveyor",
             "energy_vacuum_pump_1",
@@ -255,6 +256,9 @@ impl TinyPlant {
         ir[usize::from(a["buffer_1_level"])] = level(self.buffer_1, BUFFER_L);
         ir[usize::from(a["buffer_2_level"])] = level(self.buffer_2, BUFFER_L);
         ir[usize::from(a["buffer_3_weight"])] = (self.buffer_3 * DENSITY * 1000.0).round() as u16;
+        // The feeder turns for the constant demand (0.1 L/s at the lab feeder's 0.01249 L/min
+        // per rpm: 480 rpm), buffer 3 empty or not.
+        ir[usize::from(a["rotary_feeder_speed"])] = 480;
         let mut u32_at = |name: &str, v: u32| {
             let i = usize::from(a[name]);
             ir[i] = (v >> 16) as u16;
@@ -377,10 +381,17 @@ fn both_controllers_supply_the_demand_without_spilling() {
         assert_eq!(plant.spilled_l, 0.0, "{name}: the plant spilled");
         assert_eq!(r.spill_l, 0.0, "{name}");
         assert!(plant.short_l < 1e-9, "{name}: short {} L", plant.short_l);
-        // 0.1 L/s for 300 s; the runtime's meters agree with the plant's own to 1 mL.
+        // 0.1 L/s for 300 s; the device's counters, as reported, agree with the plant's own
+        // to 1 mL; the runtime's own measurement (loss in weight) to 0.1 %.
         assert!((plant.delivered_l - 30.0).abs() < 1e-6, "{name}");
+        let device = r.device.expect("the device's volume counters are mapped");
         assert!(
-            (r.volume_l - plant.delivered_l).abs() < 2e-3,
+            (device.volume_l - plant.delivered_l).abs() < 2e-3,
+            "{name}: {}",
+            device.volume_l
+        );
+        assert!(
+            (r.volume_l - plant.delivered_l).abs() < 1e-3 * plant.delivered_l,
             "{name}: {}",
             r.volume_l
         );
