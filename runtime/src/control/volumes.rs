@@ -198,7 +198,8 @@ struct Discharge {
 impl Discharge {
     /// One scan: `fed` (the pump may feed the buffer over the step just ended), `on_dt` (its
     /// applied on-time in that step), `content_l` (if measured), the buffer's outflow over
-    /// the step (L). Returns (litres spilled, new event, window closed).
+    /// the step (L). Returns (litres spilled, new event).
+    #[allow(clippy::too_many_arguments)]
     fn scan(
         &mut self,
         now_s: f64,
