@@ -46,7 +46,7 @@ fn same_seeds_give_identical_summary_and_csv() {
     assert_eq!(csv.lines().count(), 1 + 3 * 2 * 20);
     assert!(
         csv.lines().next().is_some_and(|h| h.ends_with(
-            "vacuum_pump_2_mean_on_s,energy_belt_conveyor_kj,energy_vibration_conveyor_kj,energy_vacuum_pump_1_kj,energy_vacuum_pump_2_kj,energy_rotary_feeder_kj"
+            "vacuum_pump_2_mean_on_s,energy_belt_conveyor_kj,energy_vibration_conveyor_kj,energy_vacuum_pump_1_kj,energy_vacuum_pump_2_kj,energy_rotary_feeder_kj,volumes_from,measured_volume_l,measured_spill_l,measured_shortfall_l,overflow_events"
         )),
         "header"
     );
