@@ -21,8 +21,9 @@
 //! - [`control`]: the control program as pure logic over the process inputs: controllers
 //!   ([`control::ControllerKind`]), pump sequences, interlocks, feedback monitoring
 //!   ([`control::discrepancy`]: actuators that do not obey their command).
-//! - [`episode`]: the run's account from the device's meters (run totals, episodes of 15 s
-//!   of plant time) and the reward of eq. 35.
+//! - [`episode`]: the run's account from the device's energy meters and the volumes the
+//!   control program measured (run totals, episodes of 15 s of plant time) and the reward of
+//!   eq. 35.
 //! - [`report`]: what a run reports ([`report::RunReport`], the safe state, the plant-clock
 //!   fault): plain data below both `events` and `scan`.
 //! - [`events`]: the run's changes of state (link lost and restored, connection attempts,
@@ -46,7 +47,8 @@
 //!   -> [comm lost: ProcessInputs::distrust]
 //!   -> control::ControlProgram: controller every K scans -> sequence -> interlocks
 //!   -> Commands -> typed outputs + heartbeat -> write requests -> device
-//!   (and: meters -> episode::EpisodeAccount -> episode records, RunReport)
+//!   (and: energy meters + control::volumes estimates -> episode::EpisodeAccount -> episode
+//!   records, RunReport)
 //! ```
 //!
 //! Guarantees: a scan allocates nothing, logs nothing and never panics on outside input;
