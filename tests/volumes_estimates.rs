@@ -131,8 +131,12 @@ fn unmet_demand_is_measured_when_the_dosing_buffer_runs_empty() {
     // Demand above what pump 2 brings, within the feeder's range (at most 0.30 L/s): buffer
     // 3 runs empty and the demand goes unmet for part of each cycle. (A demand beyond the
     // feeder's range is unmet at the feeder itself, which its speed does not show: blind.)
-    // (demand L/s, file, tolerance of the run's shortfall). Direct pumps: measured 21 % and 35 % short
-    // (the scans where a direct pump's inflow meets an empty buffer are not yet resolved).
+    // (demand L/s, file, tolerance of the run's shortfall). Direct pumps: measured 21 % and
+    // 35 % short: in the step where a direct pump's inflow reaches an empty buffer the
+    // simulator's feeder takes first (nothing), while the scale shows the inflow, so the step
+    // counts as delivered (one step of demand per pump cycle: 171 cycles × 25 mL ≈ 4.3 L of
+    // the 4.4 L missing at 0.25 L/s). A container pump's discharge comes first in its step;
+    // the two orders cannot be told apart from the scale at 0.1 s steps.
     for (demand, file, tolerance) in [
         (0.28, "drift_container.toml", 0.03),
         (0.28, "drift_direct.toml", 0.40),
