@@ -447,7 +447,10 @@ fn map_check_probe_and_run_against_an_openplc_style_device() {
         "{r}"
     );
     assert!((kj(&r["energy_total_kj"]) - 0.0032).abs() < 1e-12, "{r}");
-    assert!((kj(&r["volume_l"]) - 0.005).abs() < 1e-12, "{r}");
+    // The device's volume counter, as it reported it (evaluation only); the runtime's own
+    // measurement saw a scale that did not move.
+    assert!((kj(&r["device"]["volume_l"]) - 0.005).abs() < 1e-12, "{r}");
+    assert_eq!(kj(&r["volume_l"]), 0.0, "{r}");
     assert_eq!(r["safe_state"], "confirmed", "{r}");
 
     // What the device saw: every request answered, outputs written every scan, the final
