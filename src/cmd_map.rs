@@ -8,14 +8,15 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::Subcommand;
 use runtime::io_map::{IoMap, plant_listing, register_table, register_table_csv};
-use runtime::process::{Class, SIGNALS, SignalKind};
+use runtime::process::{Binding, Class, SIGNALS, SignalKind};
 
 /// Subcommands of `ecoscan map`.
 #[derive(Debug, Subcommand)]
 pub enum MapCommand {
     /// Validate FILE against the schema and the control program's needs; exit non-zero
-    /// with every error (file, line, key) when it is not valid, else print the plant the
-    /// control program will know (`[plant]`, defaults filled in, with units).
+    /// with every error (file, line, key) when it is not valid, else print how it meters
+    /// energy and air and the plant the control program will know (`[plant]`, defaults
+    /// filled in, with units).
     Check {
         /// The io_map.toml to check.
         file: PathBuf,
@@ -39,12 +40,16 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
     match cmd {
         MapCommand::Check { file } => {
             let map = load(&file)?;
+            // Binding checks what loading cannot: the metering set, and the kind and
+            // direction of every optional signal that is mapped.
+            let binding = Binding::bind(&map, false).map_err(|e| anyhow!("{e}"))?;
             println!(
                 "{}: ok, {} signals, device {}",
                 map.file(),
                 map.len(),
                 map.device().socket_addr()
             );
+            println!("metering: {}", binding.metering());
             print!("{}", plant_listing(map.plant()));
         }
         MapCommand::Table { file, csv } => {

@@ -294,9 +294,16 @@ fn print_summary(r: &RunReport) {
         println!("  events dropped (queue full): {}", r.events_dropped);
     }
     println!(
-        "  energy {:.3} kJ (supply stations), {:.3} kJ (device total); delivered {:.3} L, spilled {:.3} L, shortfall {:.3} L",
-        r.energy_kj, r.energy_total_kj, r.volume_l, r.spill_l, r.shortfall_l
+        "  energy {:.3} kJ (supply stations), {:.3} kJ (device total), {:.3} kJ (own meters); delivered {:.3} L, spilled {:.3} L, shortfall {:.3} L",
+        r.energy_kj, r.energy_total_kj, r.energy_metered_kj, r.volume_l, r.spill_l, r.shortfall_l
     );
+    println!("  metering: {}", r.metering);
+    if r.split_blind_intervals != [0, 0] {
+        println!(
+            "  pump shares of the module meters not estimable in {} (pump 1) and {} (pump 2) scan intervals: their periods not learned from",
+            r.split_blind_intervals[0], r.split_blind_intervals[1]
+        );
+    }
     for (k, p) in r.pump_cycles.iter().enumerate() {
         let opt = |v: Option<f64>, digits: usize| {
             v.map_or_else(|| "-".to_owned(), |x| format!("{x:.digits$}"))

@@ -504,6 +504,7 @@ impl Device {
             self.input_registers[usize::from(address)] = encode_u16(value / scale, &mut clamped);
         }
         let now_s = self.plant.time_s();
+        let modules = m.electrical_j.per_module();
         let u32s = [
             (ir::PLANT_TIME, now_s, 0.001),
             (ir::ENERGY_BELT_CONVEYOR, m.electrical_j.belt_conveyor, 0.1),
@@ -527,6 +528,9 @@ impl Device {
             (ir::VOLUME_SPILLED, m.spilled_total_l(), 0.001),
             (ir::VOLUME_SHORTFALL, m.shortfall_l, 0.001),
             (ir::VOLUME_SUPPLIED, m.supplied_l, 0.001),
+            (ir::ENERGY_MODULE_1, modules[0], 0.1),
+            (ir::ENERGY_MODULE_2, modules[1], 0.1),
+            (ir::ENERGY_MODULE_3, modules[2], 0.1),
         ];
         for (address, value, scale) in u32s {
             let raw = encode_u32_wrapping(value / scale, &mut clamped);
@@ -708,10 +712,10 @@ mod tests {
                 MAX_READ_BITS,
                 Err(Exception::IllegalDataAddress),
             ),
-            (Table::InputRegister, 0, 43, MAX_READ_REGISTERS, Ok(0..43)),
+            (Table::InputRegister, 0, 49, MAX_READ_REGISTERS, Ok(0..49)),
             (
                 Table::InputRegister,
-                42,
+                48,
                 2,
                 MAX_READ_REGISTERS,
                 Err(Exception::IllegalDataAddress),

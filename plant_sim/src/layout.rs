@@ -275,8 +275,15 @@ pub mod input_register {
     pub const VOLUME_SUPPLIED: u16 = 40;
     /// Dosing buffer 3 level, 0.01 % (from the weighing, like the lab's level display).
     pub const BUFFER_3_LEVEL: u16 = 42;
+    /// Module 1 electrical energy (belt conveyor), 0.1 J (u32): a plant metered per module
+    /// reads these three instead of the per-drive counters.
+    pub const ENERGY_MODULE_1: u16 = 43;
+    /// Module 2 electrical energy (vacuum pump 1 + vibration conveyor), 0.1 J (u32).
+    pub const ENERGY_MODULE_2: u16 = 45;
+    /// Module 3 electrical energy (vacuum pump 2 + rotary feeder), 0.1 J (u32).
+    pub const ENERGY_MODULE_3: u16 = 47;
     /// Number of input registers.
-    pub const COUNT: u16 = 43;
+    pub const COUNT: u16 = 49;
 }
 
 /// Holding register addresses (FC 3/6/16).
@@ -712,6 +719,33 @@ pub const LAYOUT: &[Register] = &[
         0.01,
         "%",
         "dosing buffer 3 level (from the weighing)"
+    ),
+    reg!(
+        "energy_module_1",
+        InputRegister,
+        43,
+        U32,
+        0.1,
+        "J",
+        "module 1 electrical energy: belt conveyor"
+    ),
+    reg!(
+        "energy_module_2",
+        InputRegister,
+        45,
+        U32,
+        0.1,
+        "J",
+        "module 2 electrical energy: vacuum pump 1 + vibration conveyor"
+    ),
+    reg!(
+        "energy_module_3",
+        InputRegister,
+        47,
+        U32,
+        0.1,
+        "J",
+        "module 3 electrical energy: vacuum pump 2 + rotary feeder"
     ),
     reg!(
         "belt_conveyor_speed_setpoint",

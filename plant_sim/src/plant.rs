@@ -97,6 +97,17 @@ impl ActuatorValues {
             + self.rotary_feeder
     }
 
+    /// The sums per module of the testbed (paper section 5.1), as a meter per module reads
+    /// them: module 1 the belt conveyor, module 2 vacuum pump 1 and the vibration conveyor,
+    /// module 3 vacuum pump 2 and the rotary feeder.
+    pub fn per_module(&self) -> [f64; 3] {
+        [
+            self.belt_conveyor,
+            self.vacuum_pump_1 + self.vibration_conveyor,
+            self.vacuum_pump_2 + self.rotary_feeder,
+        ]
+    }
+
     #[inline]
     fn add_scaled(&mut self, v: &ActuatorValues, k: f64) {
         self.belt_conveyor += v.belt_conveyor * k;

@@ -408,8 +408,8 @@ fn reads_check_quantity_then_address() {
             Err(Exception::IllegalDataAddress),
         ),
         (
-            "IR 0..43",
-            d.read_input_registers(0, &mut regs[..43]),
+            "IR 0..49",
+            d.read_input_registers(0, &mut regs[..49]),
             Ok(()),
         ),
         (
@@ -418,8 +418,8 @@ fn reads_check_quantity_then_address() {
             Err(Exception::IllegalDataValue),
         ),
         (
-            "IR 42..44",
-            d.read_input_registers(42, &mut regs[..2]),
+            "IR 48..50",
+            d.read_input_registers(48, &mut regs[..2]),
             Err(Exception::IllegalDataAddress),
         ),
         (

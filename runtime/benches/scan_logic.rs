@@ -30,7 +30,7 @@ fn inputs(k: u32) -> ProcessInputs {
         buffer_2_level_pct: Signal::good(100.0 * phase),
         buffer_3_weight_kg: Signal::good(10.0 * phase),
         meters: Signal::good(MeterCounters {
-            energy_total: counter(k.wrapping_mul(97)),
+            energy_total: Some(counter(k.wrapping_mul(97))),
             volume_delivered: counter(k),
             ..MeterCounters::default()
         }),

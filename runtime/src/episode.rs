@@ -1,8 +1,8 @@
 //! The run's accounting in plant time, from the device's own meters: the run's totals,
 //! episodes, and the reward of eq. 35 ([`eq35`], the one place it is computed).
 //!
-//! The device counts energy per actuator (electrical, and instrument air as an electrical
-//! equivalent, eq. 31–34) and volumes delivered, spilled, short and supplied, as unsigned
+//! The device counts energy per actuator or per module (see [`crate::metering`]; electrical,
+//! and instrument air as an electrical equivalent, eq. 31–34) and volumes delivered, spilled, short and supplied, as unsigned
 //! 32-bit counters that wrap like real energy meters. A difference of two readings is
 //! `now.wrapping_sub(then)` in raw counts, times the io_map scale ([`Counter::since`]); it is
 //! right as long as less than 2^32 counts pass between the readings (429 MJ at 0.1 J, 4295 m³
@@ -33,42 +33,77 @@ pub use crate::process::{Counter, MeterCounters};
 // its readings mean for energy and volume is the account's business, here.
 
 impl MeterCounters {
-    /// The meters' increase since `earlier`.
+    /// The meters' increase since `earlier` (two readings of the same map).
+    ///
+    /// Metered per drive, every drive's energy is its counter's increase. Metered per
+    /// module ([`crate::metering`]), the belt conveyor is module 1's increase, each vacuum
+    /// pump its estimated share of its module's increase ([`MeterCounters::pump_shares`]),
+    /// and the vibration conveyor and the rotary feeder the rest of module 2's and 3's.
+    /// Instrument air is added per actuator when its counter is mapped and the device counts
+    /// it (`air_counted`).
     pub fn since(&self, earlier: &MeterCounters) -> Meters {
-        let kj = |a: &Counter, b: &Counter| a.since(b) / 1000.0;
-        let belt = kj(&self.energy_belt_conveyor, &earlier.energy_belt_conveyor);
-        let rotary = kj(&self.energy_rotary_feeder, &earlier.energy_rotary_feeder);
-        let total = kj(&self.energy_total, &earlier.energy_total);
-        let vib_e = kj(
-            &self.energy_vibration_conveyor,
-            &earlier.energy_vibration_conveyor,
-        );
-        let p1_e = kj(&self.energy_vacuum_pump_1, &earlier.energy_vacuum_pump_1);
-        let p2_e = kj(&self.energy_vacuum_pump_2, &earlier.energy_vacuum_pump_2);
+        let kj = |a: Option<Counter>, b: Option<Counter>| match (a, b) {
+            (Some(a), Some(b)) => a.since(&b) / 1000.0,
+            _ => 0.0,
+        };
+        let drive = [
+            kj(self.energy_belt_conveyor, earlier.energy_belt_conveyor),
+            kj(
+                self.energy_vibration_conveyor,
+                earlier.energy_vibration_conveyor,
+            ),
+            kj(self.energy_vacuum_pump_1, earlier.energy_vacuum_pump_1),
+            kj(self.energy_vacuum_pump_2, earlier.energy_vacuum_pump_2),
+            kj(self.energy_rotary_feeder, earlier.energy_rotary_feeder),
+        ];
+        let per_drive = self.energy_belt_conveyor.is_some();
+        let (shares, then) = (&self.pump_shares, &earlier.pump_shares);
+        let [belt, vib_e, p1_e, p2_e, rotary] = if per_drive {
+            drive
+        } else {
+            let module_2 = kj(self.energy_module_2, earlier.energy_module_2);
+            let module_3 = kj(self.energy_module_3, earlier.energy_module_3);
+            let p1 = shares.vacuum_pump_1_kj - then.vacuum_pump_1_kj;
+            let p2 = shares.vacuum_pump_2_kj - then.vacuum_pump_2_kj;
+            [
+                kj(self.energy_module_1, earlier.energy_module_1),
+                module_2 - p1,
+                p1,
+                p2,
+                module_3 - p2,
+            ]
+        };
         let vib_a = kj(
-            &self.air_energy_vibration_conveyor,
-            &earlier.air_energy_vibration_conveyor,
+            self.air_energy_vibration_conveyor,
+            earlier.air_energy_vibration_conveyor,
         );
         let p1_a = kj(
-            &self.air_energy_vacuum_pump_1,
-            &earlier.air_energy_vacuum_pump_1,
+            self.air_energy_vacuum_pump_1,
+            earlier.air_energy_vacuum_pump_1,
         );
         let p2_a = kj(
-            &self.air_energy_vacuum_pump_2,
-            &earlier.air_energy_vacuum_pump_2,
+            self.air_energy_vacuum_pump_2,
+            earlier.air_energy_vacuum_pump_2,
         );
         // Per actuator, air is included exactly when the device counts it in its total.
         let air_counted = self.air_counted;
         let with_air = |e: f64, a: f64| if air_counted { e + a } else { e };
+        let energy_kj = ActuatorEnergy {
+            belt_conveyor: belt,
+            vibration_conveyor: with_air(vib_e, vib_a),
+            vacuum_pump_1: with_air(p1_e, p1_a),
+            vacuum_pump_2: with_air(p2_e, p2_a),
+            rotary_feeder: rotary,
+        };
+        let metered_total = energy_kj.supply_kj() + energy_kj.rotary_feeder;
         Meters {
-            energy_kj: ActuatorEnergy {
-                belt_conveyor: belt,
-                vibration_conveyor: with_air(vib_e, vib_a),
-                vacuum_pump_1: with_air(p1_e, p1_a),
-                vacuum_pump_2: with_air(p2_e, p2_a),
-                rotary_feeder: rotary,
+            energy_kj,
+            energy_total_kj: match (self.energy_total, earlier.energy_total) {
+                (Some(a), Some(b)) => a.since(&b) / 1000.0,
+                _ => metered_total,
             },
-            energy_total_kj: total,
+            energy_metered_kj: metered_total,
+            split_blind: shares.blind != then.blind,
             air_counted,
             delivered_l: self.volume_delivered.since(&earlier.volume_delivered),
             spilled_l: self.volume_spilled.since(&earlier.volume_spilled),
@@ -114,8 +149,15 @@ impl ActuatorEnergy {
 pub struct Meters {
     /// Energy per actuator (kJ).
     pub energy_kj: ActuatorEnergy,
-    /// The device's total counted energy (kJ), rotary feeder included.
+    /// The device's total counted energy (kJ), rotary feeder included (evaluation:
+    /// `energy_total`; unmapped, the meters' own sum, [`Meters::energy_metered_kj`]).
     pub energy_total_kj: f64,
+    /// The meters' own sum (kJ): every drive, rotary feeder included, with air as counted.
+    pub energy_metered_kj: f64,
+    /// Metered per module: a pump's share could not be estimated somewhere in the interval
+    /// ([`crate::metering::PumpShares::blind`]): the per-drive split, `Σ e` and the pump
+    /// energies are then not right, and the interval must not be learned from.
+    pub split_blind: bool,
     /// Whether the device counted instrument air in its total.
     pub air_counted: bool,
     /// Volume delivered to the demand (L).
@@ -133,6 +175,8 @@ impl Meters {
     fn add(&mut self, d: &Meters) {
         self.energy_kj.add(&d.energy_kj);
         self.energy_total_kj += d.energy_total_kj;
+        self.energy_metered_kj += d.energy_metered_kj;
+        self.split_blind |= d.split_blind;
         self.air_counted = d.air_counted;
         self.delivered_l += d.delivered_l;
         self.spilled_l += d.spilled_l;
@@ -303,7 +347,7 @@ impl EpisodeAccount {
             (Some(end), Some(start)) => Some(end.since(start)),
             _ => None,
         };
-        let good = self.all_good && m.is_some();
+        let good = self.all_good && m.is_some_and(|m| !m.split_blind);
         let m = m.unwrap_or_default();
         let record = EpisodeRecord {
             index: self.index,
@@ -361,20 +405,21 @@ mod tests {
 
     fn meters(e: u32, air: u32, total: u32, ml: [u32; 3], air_counted: bool) -> MeterCounters {
         MeterCounters {
-            energy_belt_conveyor: c(e, 0.1),
-            energy_vibration_conveyor: c(e, 0.1),
-            energy_vacuum_pump_1: c(e, 0.1),
-            energy_vacuum_pump_2: c(e, 0.1),
-            energy_rotary_feeder: c(e, 0.1),
-            air_energy_vibration_conveyor: c(air, 0.1),
-            air_energy_vacuum_pump_1: c(air, 0.1),
-            air_energy_vacuum_pump_2: c(air, 0.1),
-            energy_total: c(total, 0.1),
+            energy_belt_conveyor: Some(c(e, 0.1)),
+            energy_vibration_conveyor: Some(c(e, 0.1)),
+            energy_vacuum_pump_1: Some(c(e, 0.1)),
+            energy_vacuum_pump_2: Some(c(e, 0.1)),
+            energy_rotary_feeder: Some(c(e, 0.1)),
+            air_energy_vibration_conveyor: Some(c(air, 0.1)),
+            air_energy_vacuum_pump_1: Some(c(air, 0.1)),
+            air_energy_vacuum_pump_2: Some(c(air, 0.1)),
+            energy_total: Some(c(total, 0.1)),
             volume_delivered: c(ml[0], 0.001),
             volume_spilled: c(ml[1], 0.001),
             volume_shortfall: c(ml[2], 0.001),
             volume_supplied: c(0, 0.001),
             air_counted,
+            ..MeterCounters::default()
         }
     }
 

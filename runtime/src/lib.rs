@@ -21,6 +21,8 @@
 //! - [`control`]: the control program as pure logic over the process inputs: controllers
 //!   ([`control::ControllerKind`]), pump sequences, interlocks, feedback monitoring
 //!   ([`control::discrepancy`]: actuators that do not obey their command).
+//! - [`metering`]: which energy and air meters a map has (per drive or per module), and the
+//!   split of a module meter between the drives it serves.
 //! - [`episode`]: the run's account from the device's meters (run totals, episodes of 15 s
 //!   of plant time) and the reward of eq. 35.
 //! - [`report`]: what a run reports ([`report::RunReport`], the safe state, the plant-clock
@@ -62,6 +64,7 @@ pub mod events;
 pub mod fsio;
 pub mod image;
 pub mod io_map;
+pub mod metering;
 pub mod modbus;
 pub mod os;
 pub mod plan;

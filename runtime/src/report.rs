@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::control::{DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
 use crate::episode::{ActuatorEnergy, EpisodeRecord};
 use crate::image::OutputError;
+use crate::metering::Metering;
 use crate::process::CounterFault;
 use crate::stats::Percentiles;
 use crate::timing::RtReport;
@@ -157,8 +158,17 @@ pub struct RunReport {
     pub energy_kj: f64,
     /// Energy per actuator over the run (kJ).
     pub energy_by_actuator_kj: ActuatorEnergy,
-    /// The device's total counted energy over the run (kJ), rotary feeder included.
+    /// The device's total counted energy over the run (kJ), rotary feeder included
+    /// (evaluation: `energy_total`; unmapped, the meters' own sum).
     pub energy_total_kj: f64,
+    /// The meters' own sum over the run (kJ): every drive, rotary feeder included, air as
+    /// counted; next to the device's `energy_total_kj`.
+    pub energy_metered_kj: f64,
+    /// How the map meters energy and air.
+    pub metering: Metering,
+    /// Metered per module: scan intervals in which vacuum pump 1's and 2's share of their
+    /// module's meter could not be estimated (see [`crate::metering::ModuleSplit`]).
+    pub split_blind_intervals: [u32; 2],
     /// Volume delivered (L).
     pub volume_l: f64,
     /// Volume spilled (L).

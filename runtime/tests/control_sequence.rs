@@ -193,10 +193,10 @@ fn the_applied_action_reward_and_quality_of_a_period_are_reported() {
     let mut program = ControlProgram::new(probe(action), &config, 0.01);
     let mut inputs = calm_inputs();
     let meters = |energy_0p1j: u32, delivered_ml: u32, spilled_ml: u32| MeterCounters {
-        energy_belt_conveyor: Counter {
+        energy_belt_conveyor: Some(Counter {
             raw: energy_0p1j,
             scale: 0.1,
-        },
+        }),
         volume_delivered: Counter {
             raw: delivered_ml,
             scale: 0.001,

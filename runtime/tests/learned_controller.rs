@@ -24,9 +24,9 @@ fn inputs(k: u32) -> ProcessInputs {
         buffer_2_level_pct: Signal::good(50.0),
         buffer_3_weight_kg: Signal::good(5.0),
         meters: Signal::good(MeterCounters {
-            energy_belt_conveyor: c(250 * k, 0.1),
-            energy_vacuum_pump_1: c(1500 * k, 0.1),
-            energy_total: c(2000 * k, 0.1),
+            energy_belt_conveyor: Some(c(250 * k, 0.1)),
+            energy_vacuum_pump_1: Some(c(1500 * k, 0.1)),
+            energy_total: Some(c(2000 * k, 0.1)),
             volume_delivered: c(50 * k, 0.001),
             ..MeterCounters::default()
         }),

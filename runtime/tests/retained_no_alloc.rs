@@ -33,10 +33,10 @@ fn inputs(t: f64) -> ProcessInputs {
         buffer_2_level_pct: Signal::good(wave(13.0, 30.0, 70.0)),
         buffer_3_weight_kg: Signal::good(wave(17.0, 2.0, 6.0)),
         meters: Signal::good(MeterCounters {
-            energy_vacuum_pump_1: counter(3050.0),
-            energy_vacuum_pump_2: counter(4560.0),
-            energy_belt_conveyor: counter(500.0),
-            energy_total: counter(9000.0),
+            energy_vacuum_pump_1: Some(counter(3050.0)),
+            energy_vacuum_pump_2: Some(counter(4560.0)),
+            energy_belt_conveyor: Some(counter(500.0)),
+            energy_total: Some(counter(9000.0)),
             ..MeterCounters::default()
         }),
         ..ProcessInputs::good_default()

@@ -45,7 +45,7 @@ pub mod sequence;
 
 use serde::{Deserialize, Serialize};
 
-use crate::episode::RewardWeights;
+use crate::episode::{ActuatorEnergy, Meters, RewardWeights};
 pub use crate::process::{ProcessInputs, Signal};
 pub use discrepancy::{Actuator, Disagreement, Discrepancies, DiscrepancyAlarms};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
@@ -397,7 +397,7 @@ impl<C: Controller> ControlProgram<C> {
                 meters,
                 buffer_2_l,
                 vibration_was_on,
-                |a, b| a.since(b).energy_kj.vacuum_pump_1,
+                |a, b| pump_energy(a.since(b), |e| e.vacuum_pump_1),
             ),
             self.cycle_meters[1].scan(
                 now_s,
@@ -408,7 +408,7 @@ impl<C: Controller> ControlProgram<C> {
                 meters,
                 buffer_3_l,
                 true,
-                |a, b| a.since(b).energy_kj.vacuum_pump_2,
+                |a, b| pump_energy(a.since(b), |e| e.vacuum_pump_2),
             ),
         ];
         for ((slot, total), d) in self
@@ -639,4 +639,10 @@ pub fn default_learner(
         },
         seed,
     )
+}
+
+/// A pump's energy over a cycle from the meters' increase `m` (its own meter, or its share of
+/// its module's meter); None when that share could not be estimated ([`Meters::split_blind`]).
+fn pump_energy(m: Meters, pump: impl Fn(&ActuatorEnergy) -> f64) -> Option<f64> {
+    (!m.split_blind).then(|| pump(&m.energy_kj))
 }

@@ -106,8 +106,8 @@ impl CycleMeter {
     /// (the downstream buffer's litres) and `meters` are as read this scan; `drain_on` says
     /// whether the downstream buffer's outflow ran over the previous scan (vibration conveyor
     /// applied on for buffer 2; the demand's rotary feeder, always, for buffer 3); `energy_kj`
-    /// gives the pump's energy between two readings. Returns a cycle whose discharge
-    /// completed this scan.
+    /// gives the pump's energy between two readings (None: not measurable). Returns a cycle
+    /// whose discharge completed this scan.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn scan(
         &mut self,
@@ -119,7 +119,7 @@ impl CycleMeter {
         meters: Option<MeterCounters>,
         level_l: Option<f64>,
         drain_on: bool,
-        energy_kj: impl Fn(&MeterCounters, &MeterCounters) -> f64,
+        energy_kj: impl Fn(&MeterCounters, &MeterCounters) -> Option<f64>,
     ) -> Option<PumpCycle> {
         let mut done = None;
         match self {
@@ -175,7 +175,7 @@ impl CycleMeter {
         ) = (ended, *self)
         {
             let energy = match (meters, m0) {
-                (Some(m1), Some(m0)) => Some(energy_kj(&m1, &m0)),
+                (Some(m1), Some(m0)) => energy_kj(&m1, &m0),
                 _ => None,
             };
             // Nothing feeds the downstream buffer while its pump holds its load, so its fall

@@ -19,6 +19,21 @@ pub enum BindError {
         /// Its class.
         class: Class,
     },
+    /// The map's meters are not a complete set (see [`crate::metering::Metering::of`]).
+    #[error(
+        "{file}: {what} metering incomplete: missing {}; {fix}",
+        .missing.join(", ")
+    )]
+    Metering {
+        /// The map's file.
+        file: String,
+        /// Which meters: "energy" or "instrument air".
+        what: &'static str,
+        /// The signals the set lacks.
+        missing: Vec<&'static str>,
+        /// The ways to complete it.
+        fix: String,
+    },
     /// A signal is in the map with another kind or direction than the description's.
     #[error(
         "{file}: signal \"{name}\": the control program needs {need}, found type {data_type} with access \"{}\"",

@@ -30,6 +30,10 @@ pub struct Counter;
 /// Bit `N` of a status word (read as a number).
 #[derive(Debug)]
 pub struct StatusBit<const N: u32>;
+/// A wrapping counter that may be left unmapped (a meter the plant may not have): decoded
+/// as `Some(counter)`; an unmapped one reads `None`.
+#[derive(Debug)]
+pub struct Meter;
 /// An actuator's running feedback: a bit in the map, decoded as `Some(running)`; an
 /// unmapped one reads `None`, "no feedback" (the actuator is then not monitored).
 #[derive(Debug)]
@@ -42,6 +46,9 @@ impl Kind for Number {
     const KIND: SignalKind = SignalKind::Number;
 }
 impl Kind for Counter {
+    const KIND: SignalKind = SignalKind::Counter;
+}
+impl Kind for Meter {
     const KIND: SignalKind = SignalKind::Counter;
 }
 impl Kind for Feedback {
@@ -80,6 +87,17 @@ impl Decode for Counter {
                 scale,
             },
             good: tag.quality.is_good(),
+        }
+    }
+}
+
+impl Decode for Meter {
+    type Value = Option<super::Counter>;
+    fn decode(tag: &Tag, scale: f64) -> Signal<Option<super::Counter>> {
+        let Signal { value, good } = Counter::decode(tag, scale);
+        Signal {
+            value: Some(value),
+            good,
         }
     }
 }

@@ -62,6 +62,12 @@ macro_rules! process_image {
                         $mclass:ident $(else $mabsent:expr)?;
                     )*
                 }
+                $(+ derived {
+                    $(
+                        $(#[doc = $ddoc:literal])*
+                        $dfield:ident: $dty:ty;
+                    )*
+                })?
             )*
         }
         outputs {
@@ -93,6 +99,10 @@ macro_rules! process_image {
                     $(#[doc = $mdoc])*
                     pub $member: <kind::$mkind $(<$mkn>)? as kind::Decode>::Value,
                 )*
+                $($(
+                    $(#[doc = $ddoc])*
+                    pub $dfield: $dty,
+                )*)?
             }
         )*
 
@@ -155,11 +165,16 @@ macro_rules! process_image {
         }
 
         impl Binding {
-            /// Bind the description to `map` for a clock that steps the device or not: every
-            /// signal its class requires must be there, and every mapped one must have the
-            /// kind and direction described.
-            pub fn bind(map: &IoMap, stepping: bool) -> Result<Binding, BindError> {
+            /// Bind every signal of the description to `map` for a clock that steps the
+            /// device or not: every signal its class requires must be there, and every mapped
+            /// one must have the kind and direction described.
+            fn bind_signals(
+                map: &IoMap,
+                stepping: bool,
+                metering: Metering,
+            ) -> Result<Binding, BindError> {
                 Ok(Binding {
+                    metering,
                     inputs: InputIds {
                         $($field: input(map, &image_parts!(@spec image_parts!(@name $field $($name)?), "", Read,
                             kind::$kind $(<$kn>)?, $class, ""), stepping)?,)*
@@ -196,6 +211,7 @@ macro_rules! process_image {
                                 good &= s.good || !Class::$mclass.gates_control();
                                 s.value
                             },)*
+                            $($($dfield: Default::default(),)*)?
                         };
                         Signal { value, good }
                     },)*

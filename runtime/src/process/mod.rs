@@ -51,6 +51,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::image::Image;
 use crate::io_map::{Access, IoMap, Kind, Required};
+use crate::metering::{Metering, PumpShares};
 pub use bind::BindError;
 use bind::{Input, find, input, need, read};
 pub use plausible::{CounterCheck, CounterFault, CounterImplausible};
@@ -103,26 +104,41 @@ process_image! {
     }
     groups {
         /// The device's energy (J) and volume (L) counters (raw, wrapping), as read in one
-        /// scan; good when every counter the control program uses is.
+        /// scan; good when every counter the control program uses is. The energy counters
+        /// are optional one by one, but a map must give a complete set
+        /// ([`crate::metering::Metering::of`]): every per-drive counter or every per-module one;
+        /// the three air counters or none.
         meters: MeterCounters {
-            /// Belt conveyor electrical energy.
-            energy_belt_conveyor: Counter, Required;
-            /// Vibration conveyor electrical energy.
-            energy_vibration_conveyor: Counter, Required;
-            /// Vacuum pump 1 electrical energy.
-            energy_vacuum_pump_1: Counter, Required;
-            /// Vacuum pump 2 electrical energy.
-            energy_vacuum_pump_2: Counter, Required;
-            /// Rotary feeder electrical energy.
-            energy_rotary_feeder: Counter, Required;
-            /// Vibration conveyor instrument air (electrical equivalent).
-            air_energy_vibration_conveyor: Counter, Required;
+            /// Belt conveyor electrical energy (metering per drive). Unmapped: metered per
+            /// module.
+            energy_belt_conveyor: Meter, Optional else None;
+            /// Vibration conveyor electrical energy (metering per drive).
+            energy_vibration_conveyor: Meter, Optional else None;
+            /// Vacuum pump 1 electrical energy (metering per drive): its cycles' energy.
+            energy_vacuum_pump_1: Meter, Optional else None;
+            /// Vacuum pump 2 electrical energy (metering per drive): its cycles' energy.
+            energy_vacuum_pump_2: Meter, Optional else None;
+            /// Rotary feeder electrical energy (metering per drive).
+            energy_rotary_feeder: Meter, Optional else None;
+            /// Module 1 electrical energy: the belt conveyor (metering per module; unused when
+            /// every per-drive counter is mapped).
+            energy_module_1: Meter, Optional else None;
+            /// Module 2 electrical energy: vacuum pump 1 and the vibration conveyor (metering
+            /// per module: pump 1's share estimated).
+            energy_module_2: Meter, Optional else None;
+            /// Module 3 electrical energy: vacuum pump 2 and the rotary feeder (metering per
+            /// module: pump 2's share estimated).
+            energy_module_3: Meter, Optional else None;
+            /// Vibration conveyor instrument air (electrical equivalent). Unmapped (with the
+            /// other two): air not counted.
+            air_energy_vibration_conveyor: Meter, Optional else None;
             /// Vacuum pump 1 instrument air (electrical equivalent).
-            air_energy_vacuum_pump_1: Counter, Required;
+            air_energy_vacuum_pump_1: Meter, Optional else None;
             /// Vacuum pump 2 instrument air (electrical equivalent).
-            air_energy_vacuum_pump_2: Counter, Required;
-            /// Total counted energy (electrical, plus air when the device counts it).
-            energy_total: Counter, Required;
+            air_energy_vacuum_pump_2: Meter, Optional else None;
+            /// Total counted energy (electrical, plus air when the device counts it), rotary
+            /// feeder included: evaluation only. Unmapped: the meters' own sum is reported.
+            energy_total: Meter, Reported else None;
             /// Volume delivered by the rotary feeder.
             volume_delivered: Counter, Required;
             /// Volume spilled, all elements.
@@ -134,6 +150,10 @@ process_image! {
             /// The device counts instrument air in its total (status word, bit 2).
             /// Unmapped: air is taken as not counted.
             air_counted: StatusBit<2> = "status", Optional else false;
+        } + derived {
+            /// Each pump's estimated share of its module's meter so far (metering per
+            /// module; written by [`crate::metering::ModuleSplit`], zero otherwise).
+            pump_shares: PumpShares;
         }
     }
     outputs {
@@ -160,9 +180,22 @@ process_image! {
 pub struct Binding {
     inputs: InputIds,
     outputs: Outputs,
+    metering: Metering,
 }
 
 impl Binding {
+    /// Bind the description to `map` for a clock that steps the device or not: every
+    /// signal its class requires must be there, every mapped one must have the kind and
+    /// direction described, and the meters must be a complete set ([`Metering::of`]).
+    pub fn bind(map: &IoMap, stepping: bool) -> Result<Binding, BindError> {
+        Binding::bind_signals(map, stepping, Metering::of(map)?)
+    }
+
+    /// The map's metering.
+    pub fn metering(&self) -> Metering {
+        self.metering
+    }
+
     /// The typed output handles.
     pub fn outputs(&self) -> &Outputs {
         &self.outputs

@@ -56,6 +56,7 @@ use crate::episode::{EpisodeAccount, EpisodeRecord};
 use crate::events::{Monitor, Observation, Phase, RequestFailure};
 use crate::image::{Image, OutputError};
 use crate::io_map::{IoMap, SignalId};
+use crate::metering::ModuleSplit;
 use crate::plan::PlanError;
 use crate::process::{BindError, Binding, CounterCheck, NumberOutput};
 use crate::stats::CycleStats;
@@ -206,6 +207,10 @@ pub struct Scanner<C> {
     step: Option<NumberOutput>,
     program: ControlProgram<C>,
     account: EpisodeAccount,
+    /// The pumps' shares of their module meters (metering per module).
+    split: ModuleSplit,
+    /// The commands of the last scan: what the actuators ran by until this scan's reading.
+    last_commands: Commands,
     episode_log: Vec<EpisodeRecord>,
     stats: CycleStats,
     counters: RunCounters,
@@ -271,6 +276,8 @@ impl<C: Controller> Scanner<C> {
             step: mapped_step.filter(|_| config.clock.steps()),
             program,
             account: EpisodeAccount::new(config.episode_s, config.control.reward),
+            split: ModuleSplit::new(),
+            last_commands: Commands::OFF,
             episode_log: Vec::with_capacity(config.max_episode_records),
             stats: CycleStats::new(),
             counters: RunCounters::default(),
@@ -337,6 +344,8 @@ impl<C: Controller> Scanner<C> {
         if comm_lost {
             inputs.distrust();
         }
+        self.split
+            .scan(now_s, &mut inputs.meters, &self.last_commands);
         let inputs_good = inputs.all_good();
         if comm_lost {
             self.plant_clock.restart();
@@ -344,6 +353,7 @@ impl<C: Controller> Scanner<C> {
             self.compare_plant_clock(inputs.device_plant_time_s);
         }
         let commands = self.program.scan(now_s, &inputs);
+        self.last_commands = commands;
         let episode = self.account.scan(
             now_s,
             inputs.meters.get().as_ref(),
@@ -603,6 +613,9 @@ impl<C: Controller> Scanner<C> {
             energy_kj: run.energy_kj.supply_kj(),
             energy_by_actuator_kj: run.energy_kj,
             energy_total_kj: run.energy_total_kj,
+            energy_metered_kj: run.energy_metered_kj,
+            metering: self.binding.metering(),
+            split_blind_intervals: self.split.shares().blind,
             volume_l: run.delivered_l,
             spill_l: run.spilled_l,
             shortfall_l: run.shortfall_l,

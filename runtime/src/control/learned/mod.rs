@@ -351,6 +351,11 @@ impl Learned {
     fn reward(&self, inputs: &ProcessInputs, stock: &[f64; 4]) -> Option<f64> {
         let start = self.mark.meters?;
         let m = inputs.meters.get()?.since(&start);
+        // Metered per module, a period whose pump shares could not be estimated has no
+        // known `Σ e`: not learned from.
+        if m.split_blind {
+            return None;
+        }
         let w = &self.config.reward;
         let moved = match w.kind {
             RewardChoice::DemandRelative => -m.shortfall_l,

@@ -1,0 +1,321 @@
+//! How the plant's energy is metered, and the split of a module meter between the drives it
+//! serves.
+//!
+//! Energy meters on a real plant are as often one per module as one per drive. The testbed's
+//! modules (paper section 5.1): module 1 the belt conveyor; module 2 vacuum pump 1 and the
+//! vibration conveyor; module 3 vacuum pump 2 and the rotary feeder. A map gives one complete
+//! set ([`EnergyMetering`]): every per-drive counter (`energy_belt_conveyor`,
+//! `energy_vibration_conveyor`, `energy_vacuum_pump_1`, `energy_vacuum_pump_2`,
+//! `energy_rotary_feeder`), or every per-module counter (`energy_module_1..=3`); a map with
+//! both uses the per-drive ones. Instrument air ([`AirMetering`], the electrical equivalent of
+//! eq. 31–34) is metered when the three air counters are mapped, and then counted exactly
+//! when the device's status says it counts it; otherwise it is not counted. A partial set of
+//! either is refused ([`Metering::of`]), naming the missing signals and the ways to complete
+//! it.
+//!
+//! **The split ([`ModuleSplit`]).** With per-module meters the supply energy `Σ e` of eq. 35
+//! and each pump's cycle energy need the pump's share of its module's meter. Over each scan
+//! interval, a pump that was commanded off draws nothing (assumed: a switched-off drive has
+//! no standby draw of its own), so its module's rise is the co-metered drive's alone: that
+//! teaches the co-metered drive's power, per state of it — the vibration conveyor off and on
+//! (the control program commands it), the rotary feeder as one state (it runs at the
+//! demand's rate, which the control program does not set). While the pump runs, its share
+//! is the module's rise less that learned power times the interval, held within
+//! `0..=rise`. The learned power is an exponentially weighted mean over the last
+//! [`BASELINE_TAU_S`] of pump-off time, known once it rests on [`BASELINE_MIN_S`] of it.
+//!
+//! What it assumes: the co-metered drive draws the same power while the pump runs as it drew,
+//! in the same state, while the pump was off in the last minute or so. When it is blind: a
+//! pump running while its co-metered drive's state has not yet been seen for
+//! [`BASELINE_MIN_S`] with the pump off (at the start of a run; the vibration conveyor
+//! switched on for the first time while pump 1 runs), a gap in the readings, or the
+//! co-metered drive changing power while the pump runs (the demand's rate stepping during a
+//! pump 2 cycle: the error then is that step's power times the part of the cycle after it).
+//! A blind interval gives the pump the module's whole rise and is counted
+//! ([`PumpShares::blind`]): every interval over it ([`crate::episode::Meters::split_blind`])
+//! is flagged, and neither learned from nor credited.
+//!
+//! The rotary feeder's share of module 3 is therefore subtracted from `Σ e` (as with
+//! per-drive meters, `Σ e` is the supply stations' energy): including it would add a term
+//! the policy does not control except by starving the feeder, which a reward must not pay.
+//! The device's total (`energy_total`, evaluation) and the run's kJ/L include the feeder
+//! either way, so the reported energy per litre does not depend on the metering.
+//!
+//! Guarantees: [`ModuleSplit::scan`] allocates nothing and never panics.
+
+use core::fmt;
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::Commands;
+use crate::io_map::IoMap;
+use crate::process::{BindError, MeterCounters, Signal};
+
+/// The per-drive energy counters, in the order of [`crate::episode::ActuatorEnergy`].
+pub const PER_DRIVE: [&str; 5] = [
+    "energy_belt_conveyor",
+    "energy_vibration_conveyor",
+    "energy_vacuum_pump_1",
+    "energy_vacuum_pump_2",
+    "energy_rotary_feeder",
+];
+
+/// The per-module energy counters, modules 1 to 3.
+pub const PER_MODULE: [&str; 3] = ["energy_module_1", "energy_module_2", "energy_module_3"];
+
+/// The instrument-air counters (electrical equivalent).
+pub const AIR: [&str; 3] = [
+    "air_energy_vibration_conveyor",
+    "air_energy_vacuum_pump_1",
+    "air_energy_vacuum_pump_2",
+];
+
+/// Time constant of the co-metered drives' learned power (s of pump-off time).
+pub const BASELINE_TAU_S: f64 = 60.0;
+
+/// Pump-off time a learned power must rest on before it is used (s).
+pub const BASELINE_MIN_S: f64 = 2.0;
+
+/// Which electrical energy meters a map has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EnergyMetering {
+    /// One meter per drive: every drive's energy is read.
+    PerDrive,
+    /// One meter per module: the pumps' shares are estimated ([`ModuleSplit`]).
+    PerModule,
+}
+
+/// Whether instrument air is taken into account.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AirMetering {
+    /// The air counters are mapped: air is counted when the device's status says it counts
+    /// it (status bit 2), with each actuator's own counter.
+    Metered,
+    /// No air counters: air is not counted (`Σ e` is electrical only).
+    NotCounted,
+}
+
+/// A map's metering: its electrical energy meters and its air.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Metering {
+    /// The electrical energy meters.
+    pub energy: EnergyMetering,
+    /// The instrument air.
+    pub air: AirMetering,
+}
+
+impl Metering {
+    /// The metering of `map`: a complete set of energy counters (all per drive, or all per
+    /// module) and all air counters or none; otherwise the missing signals and the ways to
+    /// complete the set.
+    pub fn of(map: &IoMap) -> Result<Metering, BindError> {
+        let has = |name: &str| map.signal(name).is_some();
+        let missing = |names: &[&'static str]| -> Vec<&'static str> {
+            names.iter().copied().filter(|n| !has(n)).collect()
+        };
+        let (drive_missing, module_missing) = (missing(&PER_DRIVE), missing(&PER_MODULE));
+        let energy = if drive_missing.is_empty() {
+            EnergyMetering::PerDrive
+        } else if module_missing.is_empty() && drive_missing.len() == PER_DRIVE.len() {
+            EnergyMetering::PerModule
+        } else {
+            return Err(BindError::Metering {
+                file: map.file().to_owned(),
+                what: "energy",
+                missing: if module_missing.is_empty() {
+                    drive_missing.clone()
+                } else {
+                    drive_missing
+                        .iter()
+                        .chain(&module_missing)
+                        .copied()
+                        .collect()
+                },
+                fix: if module_missing.is_empty() {
+                    format!(
+                        "the per-module counters are complete but some per-drive ones are mapped: \
+                         map the rest per drive ({}) or remove the per-drive ones",
+                        drive_missing.join(", ")
+                    )
+                } else {
+                    format!(
+                        "map every per-drive counter (missing: {}) or every per-module counter \
+                         (missing: {})",
+                        drive_missing.join(", "),
+                        module_missing.join(", ")
+                    )
+                },
+            });
+        };
+        let air_missing = missing(&AIR);
+        let air = match air_missing.len() {
+            0 => AirMetering::Metered,
+            n if n == AIR.len() => AirMetering::NotCounted,
+            _ => {
+                return Err(BindError::Metering {
+                    file: map.file().to_owned(),
+                    what: "instrument air",
+                    fix: format!(
+                        "map the rest ({}) to meter air, or none of them to leave it uncounted",
+                        air_missing.join(", ")
+                    ),
+                    missing: air_missing,
+                });
+            }
+        };
+        Ok(Metering { energy, air })
+    }
+}
+
+impl fmt::Display for Metering {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.energy {
+            EnergyMetering::PerDrive => write!(f, "energy metered per drive")?,
+            EnergyMetering::PerModule => write!(
+                f,
+                "energy metered per module (pump shares estimated from each module's meter)"
+            )?,
+        }
+        match self.air {
+            AirMetering::Metered => write!(
+                f,
+                "; instrument air metered, counted when the device's status says so"
+            ),
+            AirMetering::NotCounted => write!(f, "; instrument air not counted (no air counters)"),
+        }
+    }
+}
+
+/// Each vacuum pump's estimated share of its module's meter, accumulated since the run began
+/// (with per-module metering; see [`ModuleSplit`]). Differences of two readings give a pump's
+/// energy over an interval.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PumpShares {
+    /// Vacuum pump 1's share of module 2's meter (kJ).
+    pub vacuum_pump_1_kj: f64,
+    /// Vacuum pump 2's share of module 3's meter (kJ).
+    pub vacuum_pump_2_kj: f64,
+    /// Per pump: intervals in which the share could not be estimated (the pump ran before
+    /// its co-metered drive's power was known, or the readings had a gap).
+    pub blind: [u32; 2],
+}
+
+/// The learned power of a co-metered drive in one state: decayed sums of its energy and of
+/// the time it was observed alone.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Baseline {
+    kj: f64,
+    s: f64,
+}
+
+impl Baseline {
+    fn learn(&mut self, kj: f64, dt_s: f64) {
+        let k = (-dt_s / BASELINE_TAU_S).exp();
+        self.kj = self.kj * k + kj;
+        self.s = self.s * k + dt_s;
+    }
+
+    /// The learned power (kW), once it rests on enough time.
+    fn kw(&self) -> Option<f64> {
+        (self.s >= BASELINE_MIN_S).then(|| self.kj / self.s)
+    }
+}
+
+/// One module meter shared by a vacuum pump and another drive: the pump's share, interval by
+/// interval.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Shared {
+    /// The co-metered drive's power, per state (index 0: off or the only state; 1: on).
+    baseline: [Baseline; 2],
+}
+
+impl Shared {
+    /// The pump's share of a module rise of `kj` over `dt_s`, the pump on or off, the other
+    /// drive in `state`; None when blind (the whole rise is then the pump's).
+    fn share(&mut self, kj: f64, dt_s: f64, pump_on: bool, state: usize) -> Option<f64> {
+        let b = &mut self.baseline[state];
+        if !pump_on {
+            b.learn(kj, dt_s);
+            return Some(0.0);
+        }
+        b.kw().map(|kw| (kj - kw * dt_s).clamp(0.0, kj.max(0.0)))
+    }
+}
+
+/// The split of the module meters between the drives they serve (see the module header).
+/// Owned by the scan, which hands it every reading ([`ModuleSplit::scan`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ModuleSplit {
+    /// The last good reading: plant time and module 2 and 3 counters.
+    last: Option<(f64, MeterCounters)>,
+    module_2: Shared,
+    module_3: Shared,
+    shares: PumpShares,
+}
+
+impl ModuleSplit {
+    /// A split with nothing learned.
+    pub fn new() -> Self {
+        ModuleSplit::default()
+    }
+
+    /// The pumps' shares so far.
+    pub fn shares(&self) -> &PumpShares {
+        &self.shares
+    }
+
+    /// Account the interval that ends with this scan's `meters` at `now_s`, over which the
+    /// actuators were commanded `applied` (the last scan's commands), and write the pumps'
+    /// shares so far into `meters` ([`MeterCounters::pump_shares`]). Does nothing for a map
+    /// metered per drive. A reading that is not good is skipped; the interval from the last
+    /// good one to the next spans the gap and is blind.
+    pub fn scan(&mut self, now_s: f64, meters: &mut Signal<MeterCounters>, applied: &Commands) {
+        let m = &mut meters.value;
+        let (Some(m2), Some(m3)) = (m.energy_module_2, m.energy_module_3) else {
+            return;
+        };
+        if !meters.good {
+            if self.last.take().is_some() {
+                self.shares.blind[0] += 1;
+                self.shares.blind[1] += 1;
+            }
+            m.pump_shares = self.shares;
+            return;
+        }
+        if let Some((then_s, then)) = self.last
+            && let (Some(p2), Some(p3)) = (then.energy_module_2, then.energy_module_3)
+        {
+            let dt = (now_s - then_s).max(0.0);
+            let vib = usize::from(applied.vibration_conveyor_on);
+            let parts = [
+                (
+                    &mut self.module_2,
+                    m2.since(&p2) / 1000.0,
+                    applied.vacuum_pump_1_on,
+                    vib,
+                    &mut self.shares.vacuum_pump_1_kj,
+                ),
+                (
+                    &mut self.module_3,
+                    m3.since(&p3) / 1000.0,
+                    applied.vacuum_pump_2_on,
+                    0,
+                    &mut self.shares.vacuum_pump_2_kj,
+                ),
+            ];
+            for (k, (shared, kj, on, state, total)) in parts.into_iter().enumerate() {
+                match shared.share(kj, dt, on, state) {
+                    Some(share) => *total += share,
+                    None => {
+                        *total += kj;
+                        self.shares.blind[k] += 1;
+                    }
+                }
+            }
+        }
+        self.last = Some((now_s, *m));
+        m.pump_shares = self.shares;
+    }
+}
