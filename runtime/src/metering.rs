@@ -25,7 +25,7 @@
 //! [`BASELINE_TAU_S`] of pump-off time, known once it rests on [`BASELINE_MIN_S`] of it.
 //!
 //! What it assumes: the co-metered drive draws the same power while the pump runs as it drew,
-//! in the same state, while the pump was off in the last minute or so. When it is blind: a
+//! in the same state, while the pump was off in the last half minute or so. When it is blind: a
 //! pump running while its co-metered drive's state has not yet been seen for
 //! [`BASELINE_MIN_S`] with the pump off (at the start of a run; the vibration conveyor
 //! switched on for the first time while pump 1 runs), a gap in the readings, or the
@@ -71,10 +71,10 @@ pub const AIR: [&str; 3] = [
 ];
 
 /// Time constant of the co-metered drives' learned power (s of pump-off time).
-pub const BASELINE_TAU_S: f64 = 60.0;
+pub const BASELINE_TAU_S: f64 = 3.0;
 
 /// Pump-off time a learned power must rest on before it is used (s).
-pub const BASELINE_MIN_S: f64 = 2.0;
+pub const BASELINE_MIN_S: f64 = 0.5;
 
 /// Which electrical energy meters a map has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

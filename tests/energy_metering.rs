@@ -1,0 +1,188 @@
+//! Energy metered per module against per drive, on the simulator in process at the training
+//! cycle (100 ms scans): the same plant, seed and controller run twice, once with the
+//! repository's `io_map.toml` (a meter per drive) and once with
+//! `tests/data/per_module_meters.toml` (a meter per module: each pump's share estimated,
+//! [`runtime::metering::ModuleSplit`]). The controllers here do not read the energy meters,
+//! so both runs switch the pumps at the same scans and each cycle has a per-drive truth.
+//!
+//! Errors of the per-module estimate, per cycle (relative to the per-drive cycle energy),
+//! stated as tolerances in [`cycle_energy_matches_per_drive_truth`]'s table; `Σ e` per
+//! episode in [`episode_energy_matches_per_drive_truth`].
+
+use std::path::Path;
+
+use ecoscan::cosim::InProcess;
+use ecoscan::train::{TrainConfig, load_map, scan_config};
+use plant_sim::device::{ClockMode, Device, DeviceConfig};
+use plant_sim::scenario::Scenario;
+use runtime::control::{
+    Controller, PaperBaseline, PaperBaselineConfig, PumpCycle, Rule, RuleConfig,
+};
+use runtime::episode::EpisodeRecord;
+use runtime::metering::{EnergyMetering, Metering};
+use runtime::scan::Scanner;
+
+const PER_MODULE: &str = "tests/data/per_module_meters.toml";
+
+/// A run of `scans` 100 ms scans on `scenario` with `map`: every completed pump cycle, the
+/// episodes, and the scanner's metering.
+struct Run {
+    cycles: [Vec<PumpCycle>; 2],
+    episodes: Vec<EpisodeRecord>,
+    metering: Metering,
+    blind: [u32; 2],
+}
+
+fn run<C: Controller>(map: &str, scenario: &Scenario, controller: C, scans: u32) -> Run {
+    let config = TrainConfig::default();
+    let map = load_map(&Path::new(env!("CARGO_MANIFEST_DIR")).join(map)).expect("map");
+    let cfg = scan_config(&config, &map);
+    let mut scenario = scenario.clone();
+    scenario.params.step_s = config.scan.device_step_s;
+    let device = Device::new(&scenario, DeviceConfig::for_clock(ClockMode::Lockstep));
+    let mut transport = InProcess::new(device);
+    let mut scanner = Scanner::new(&map, controller, cfg).expect("scanner");
+    let mut cycles: [Vec<PumpCycle>; 2] = [Vec::new(), Vec::new()];
+    let mut episodes = Vec::new();
+    let mut last_decision = 0;
+    for _ in 0..scans {
+        let out = scanner.scan(&mut transport, runtime::timing::now_ns());
+        episodes.extend(out.episode);
+        let program = scanner.program();
+        if program.decisions() != last_decision {
+            last_decision = program.decisions();
+            if let Some(o) = program.last_outcome() {
+                for (k, c) in o.pump_cycles.iter().enumerate() {
+                    cycles[k].extend(c.iter().copied());
+                }
+            }
+        }
+    }
+    let report = scanner.report(&transport, Default::default());
+    Run {
+        cycles,
+        episodes,
+        metering: report.metering,
+        blind: report.split_blind_intervals,
+    }
+}
+
+/// Mean and max of `|estimate − truth| / truth` over the cycles both runs measured good
+/// (after `from_s`), and how many.
+fn cycle_errors(truth: &[PumpCycle], estimate: &[PumpCycle], from_s: f64) -> (f64, f64, usize) {
+    assert_eq!(truth.len(), estimate.len(), "the runs cycled alike");
+    let errors: Vec<f64> = truth
+        .iter()
+        .zip(estimate)
+        .filter(|(t, e)| t.at_s > from_s && t.good && e.good && t.energy_kj > 0.0)
+        .map(|(t, e)| {
+            assert!((t.at_s - e.at_s).abs() < 1e-9 && (t.on_s - e.on_s).abs() < 1e-9);
+            (e.energy_kj - t.energy_kj).abs() / t.energy_kj
+        })
+        .collect();
+    let n = errors.len();
+    let mean = errors.iter().sum::<f64>() / n.max(1) as f64;
+    let max = errors.iter().copied().fold(0.0, f64::max);
+    (mean, max, n)
+}
+
+fn scenarios() -> [(&'static str, Scenario); 2] {
+    [
+        ("nominal", Scenario::nominal()),
+        // Pump flows ±30 % and the demand (so the rotary feeder's power) 20 % up at 300 s.
+        ("drift at 300 s", Scenario::drift_at(300.0)),
+    ]
+}
+
+#[test]
+fn cycle_energy_matches_per_drive_truth() {
+    // (controller, scenario, pump) -> tolerances of the per-cycle error: mean, max.
+    // Measured: see the assertion messages (printed with --nocapture).
+    // Pump 2's max is the cycle across the drift's step of the demand (the rotary feeder's
+    // power rises mid-cycle, after its baseline was learned): 3.1 % measured.
+    let tolerance = [(0.0005, 0.001), (0.001, 0.04)];
+    for (name, scenario) in scenarios() {
+        for controller in ["paper-baseline", "rule"] {
+            let go = |map| match controller {
+                "rule" => run(map, &scenario, Rule::new(RuleConfig::default()), 12_000),
+                _ => run(
+                    map,
+                    &scenario,
+                    PaperBaseline::new(PaperBaselineConfig::default()),
+                    12_000,
+                ),
+            };
+            let (drive, module) = (go("io_map.toml"), go(PER_MODULE));
+            assert_eq!(drive.metering.energy, EnergyMetering::PerDrive);
+            assert_eq!(module.metering.energy, EnergyMetering::PerModule);
+            for k in 0..2 {
+                // The first 20 s: the co-metered drives' power is being learned.
+                let (mean, max, n) = cycle_errors(&drive.cycles[k], &module.cycles[k], 20.0);
+                println!(
+                    "{name}, {controller}, pump {}: {n} cycles, error mean {:.3} %, max {:.3} %, blind intervals {}",
+                    k + 1,
+                    100.0 * mean,
+                    100.0 * max,
+                    module.blind[k]
+                );
+                assert!(n >= 20, "{name}, {controller}, pump {}: {n} cycles", k + 1);
+                let (tol_mean, tol_max) = tolerance[k];
+                assert!(
+                    mean <= tol_mean && max <= tol_max,
+                    "{name}, {controller}, pump {}: error mean {mean}, max {max}",
+                    k + 1
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn episode_energy_matches_per_drive_truth() {
+    // Σ e per episode (eq. 35's energy term, rotary feeder's share subtracted by the
+    // learned baseline) and the device's total, per module against per drive.
+    for (name, scenario) in scenarios() {
+        let go = |map| {
+            run(
+                map,
+                &scenario,
+                PaperBaseline::new(PaperBaselineConfig::default()),
+                12_000,
+            )
+        };
+        let (drive, module) = (go("io_map.toml"), go(PER_MODULE));
+        assert_eq!(drive.episodes.len(), module.episodes.len());
+        let (mut worst, mut sum, mut compared): (f64, f64, usize) = (0.0, 0.0, 0);
+        // After the first two episodes (the co-metered drives' power being learned), an
+        // episode good per drive is good per module too.
+        for (d, m) in drive.episodes.iter().zip(&module.episodes).skip(2) {
+            if !d.good {
+                continue;
+            }
+            assert!(
+                m.good,
+                "{name}: episode {} not good per module (blind {:?})",
+                d.index, module.blind
+            );
+            compared += 1;
+            // The device's total (evaluation) does not depend on the metering.
+            assert_eq!(d.energy_total_kj, m.energy_total_kj);
+            let error = (m.energy_kj - d.energy_kj).abs() / d.energy_kj;
+            worst = worst.max(error);
+            sum += error;
+        }
+        let mean = sum / compared.max(1) as f64;
+        println!(
+            "{name}: Σe per episode over {compared} episodes, error mean {:.3} %, max {:.3} %",
+            100.0 * mean,
+            100.0 * worst
+        );
+        assert!(compared >= 60, "{name}: {compared} episodes compared");
+        // The max is the episode of the drift's demand step (the rotary feeder's baseline
+        // catching up): 2.5 % measured.
+        assert!(
+            mean < 0.001 && worst < 0.03,
+            "{name}: Σe per episode off by {mean} on average, {worst} at most"
+        );
+    }
+}
