@@ -103,7 +103,7 @@ impl MeterCounters {
                 _ => metered_total,
             },
             energy_metered_kj: metered_total,
-            split_blind: shares.blind != then.blind,
+            split_blind: !per_drive && shares.blind != then.blind,
             air_counted,
             delivered_l: self.volume_delivered.since(&earlier.volume_delivered),
             spilled_l: self.volume_spilled.since(&earlier.volume_spilled),

@@ -248,6 +248,8 @@ impl Shared {
 /// Owned by the scan, which hands it every reading ([`ModuleSplit::scan`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ModuleSplit {
+    /// Metered per module (otherwise the split does nothing).
+    per_module: bool,
     /// The last good reading: plant time and module 2 and 3 counters.
     last: Option<(f64, MeterCounters)>,
     module_2: Shared,
@@ -256,9 +258,12 @@ pub struct ModuleSplit {
 }
 
 impl ModuleSplit {
-    /// A split with nothing learned.
-    pub fn new() -> Self {
-        ModuleSplit::default()
+    /// A split with nothing learned, for a map metered as `metering` says.
+    pub fn new(metering: EnergyMetering) -> Self {
+        ModuleSplit {
+            per_module: metering == EnergyMetering::PerModule,
+            ..ModuleSplit::default()
+        }
     }
 
     /// The pumps' shares so far.
@@ -273,7 +278,8 @@ impl ModuleSplit {
     /// good one to the next spans the gap and is blind.
     pub fn scan(&mut self, now_s: f64, meters: &mut Signal<MeterCounters>, applied: &Commands) {
         let m = &mut meters.value;
-        let (Some(m2), Some(m3)) = (m.energy_module_2, m.energy_module_3) else {
+        let (true, Some(m2), Some(m3)) = (self.per_module, m.energy_module_2, m.energy_module_3)
+        else {
             return;
         };
         if !meters.good {

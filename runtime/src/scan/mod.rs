@@ -269,6 +269,7 @@ impl<C: Controller> Scanner<C> {
             source,
         })?;
         let program = ControlProgram::new(controller, &config.control, config.plant_cycle_s);
+        let split = ModuleSplit::new(binding.metering().energy);
         Ok(Scanner {
             image,
             binding,
@@ -276,7 +277,7 @@ impl<C: Controller> Scanner<C> {
             step: mapped_step.filter(|_| config.clock.steps()),
             program,
             account: EpisodeAccount::new(config.episode_s, config.control.reward),
-            split: ModuleSplit::new(),
+            split,
             last_commands: Commands::OFF,
             episode_log: Vec::with_capacity(config.max_episode_records),
             stats: CycleStats::new(),
