@@ -186,3 +186,156 @@ fn episode_energy_matches_per_drive_truth() {
         );
     }
 }
+
+/// `ecoscan train` on the per-module map learns what it learns on the per-drive map: nominal
+/// plant, seeds 0 to 3, 300 episodes. The baselines read no energy meter: their figures are
+/// the same to the bit. The learner's reward and cycle credit use the estimated pump shares:
+/// its energy per litre over the last 50 episodes (× the limit, mean over the seeds) within
+/// 1 % of the per-drive map's, no spill, no shortfall. (The full experiment, 10 seeds with
+/// drift: README, "Energy metering".)
+#[test]
+fn training_per_module_matches_per_drive() {
+    use ecoscan::train::{ControllerSummary, TrainOptions, TrainScenario, run_jobs, summarize};
+    let o = TrainOptions {
+        episodes: 300,
+        seeds: 4,
+        config: TrainConfig::default(),
+        scenario: TrainScenario::nominal(),
+        threads: 2,
+        retain_dir: None,
+        retain_every: 50,
+        resume: false,
+        progress: false,
+        kill_after: None,
+    };
+    let summary = |map: &str| {
+        let map = load_map(&Path::new(env!("CARGO_MANIFEST_DIR")).join(map)).expect("map");
+        let results = run_jobs(&map, &o).expect("runs");
+        summarize(&results, &o, o.seeds, map.plant())
+    };
+    let (drive, module) = (summary("io_map.toml"), summary(PER_MODULE));
+    println!(
+        "learner × limit: per drive {:.4}, per module {:.4}; rule {:.4}; paper-baseline {:.4}",
+        drive.energy_vs_limit,
+        module.energy_vs_limit,
+        drive.rule_vs_limit,
+        drive.paper_baseline_vs_limit
+    );
+    // The device's total (evaluation) is the same to the bit; the supply energy per module is
+    // the estimate's.
+    for (d, m) in [
+        (&drive.paper_baseline, &module.paper_baseline),
+        (&drive.rule, &module.rule),
+    ] {
+        assert_eq!(d.energy_j_per_l, m.energy_j_per_l);
+        let supply = |s: &ControllerSummary| s.supply_energy_kj_per_episode.mean;
+        assert!((supply(m) - supply(d)).abs() < 1e-4 * supply(d));
+    }
+    let off = (module.energy_vs_limit - drive.energy_vs_limit).abs() / drive.energy_vs_limit;
+    assert!(
+        off < 0.01,
+        "learner: per module {} vs per drive {}",
+        module.energy_vs_limit,
+        drive.energy_vs_limit
+    );
+    assert_eq!(module.learned.spill_l.mean, 0.0);
+    assert_eq!(module.learned.shortfall_l.mean, 0.0);
+}
+
+fn map_check(file: &Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_ecoscan"))
+        .args(["map", "check"])
+        .arg(file)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("ecoscan runs")
+}
+
+/// `tests/data/per_module_meters.toml` is `io_map.toml` without the per-drive energy counters,
+/// and `map check` says how each map meters; a map with an incomplete set is refused, naming
+/// what is missing and how to complete it.
+#[test]
+fn map_check_names_the_metering_and_refuses_an_incomplete_set() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let full = std::fs::read_to_string(root.join("io_map.toml")).expect("io_map.toml");
+    let per_module = std::fs::read_to_string(root.join(PER_MODULE)).expect("per-module map");
+    let signals = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter_map(|l| l.strip_prefix("name = \""))
+            .map(|n| n.trim_end_matches('"').to_owned())
+            .collect()
+    };
+    let per_drive = runtime::metering::PER_DRIVE;
+    let want: Vec<String> = signals(&full)
+        .into_iter()
+        .filter(|n| !per_drive.contains(&n.as_str()))
+        .collect();
+    assert_eq!(signals(&per_module), want);
+    for (file, line) in [
+        (
+            "io_map.toml",
+            "metering: energy metered per drive; instrument air metered, counted when the device's status says so",
+        ),
+        (
+            PER_MODULE,
+            "metering: energy metered per module (pump shares estimated from each module's meter); instrument air metered, counted when the device's status says so",
+        ),
+    ] {
+        let out = map_check(&root.join(file));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{file}: {stdout}");
+        assert!(
+            stdout.lines().any(|l| l == line),
+            "{file}: {line:?} not in\n{stdout}"
+        );
+    }
+    // One signal's `[[signal]]` block left out of `text`.
+    let without = |text: &str, name: &str| {
+        let at = text.find(&format!("name = \"{name}\"")).expect(name);
+        let start = text[..at].rfind("[[signal]]").expect("block start");
+        let end = text[at..].find("[[signal]]").map_or(text.len(), |e| at + e);
+        format!("{}{}", &text[..start], &text[end..])
+    };
+    let dir = std::env::temp_dir().join(format!("ecoscan-metering-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let module_1_gone = without(&per_module, "energy_module_1");
+    let cases = [
+        (
+            "one_module_missing.toml",
+            module_1_gone,
+            "one_module_missing.toml: energy metering incomplete: missing energy_belt_conveyor, energy_vibration_conveyor, energy_vacuum_pump_1, energy_vacuum_pump_2, energy_rotary_feeder, energy_module_1; map every per-drive counter (missing: energy_belt_conveyor, energy_vibration_conveyor, energy_vacuum_pump_1, energy_vacuum_pump_2, energy_rotary_feeder) or every per-module counter (missing: energy_module_1)",
+        ),
+        (
+            "mixed.toml",
+            without(&full, "energy_vacuum_pump_2"),
+            "mixed.toml: energy metering incomplete: missing energy_vacuum_pump_2; the per-module counters are complete but some per-drive ones are mapped: map the rest per drive (energy_vacuum_pump_2) or remove the per-drive ones",
+        ),
+        (
+            "air.toml",
+            without(&per_module, "air_energy_vacuum_pump_1"),
+            "air.toml: instrument air metering incomplete: missing air_energy_vacuum_pump_1; map the rest (air_energy_vacuum_pump_1) to meter air, or none of them to leave it uncounted",
+        ),
+    ];
+    for (name, text, want) in cases {
+        let file = dir.join(name);
+        std::fs::write(&file, text).expect("write");
+        let out = map_check(&file);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{name} accepted");
+        assert!(stderr.contains(want), "{name}: {want:?} not in\n{stderr}");
+    }
+    // No air counters at all: accepted, air not counted.
+    let file = dir.join("no_air.toml");
+    let no_air = runtime::metering::AIR
+        .iter()
+        .fold(per_module.clone(), |t, n| without(&t, n));
+    std::fs::write(&file, no_air).expect("write");
+    let out = map_check(&file);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("; instrument air not counted (no air counters)"),
+        "{stdout}"
+    );
+    std::fs::remove_dir_all(&dir).expect("remove the temp dir");
+}

@@ -18,7 +18,7 @@ fn map_check_prints_the_plant_with_units() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}");
     for line in [
-        "io_map.toml: ok, 48 signals, device 127.0.0.1:5020",
+        "io_map.toml: ok, 51 signals, device 127.0.0.1:5020",
         "[plant]",
         "buffer_volume_l = 17.42                  # L",
         "[plant.belt_conveyor]",
