@@ -325,3 +325,92 @@ impl ModuleSplit {
         m.pump_shares = self.shares;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::process::Counter;
+
+    /// Module 2: vibration conveyor 100 W when on, 5 W standby when off; pump 1 300 W.
+    /// Module 3: rotary feeder 120 W; pump 2 400 W. 100 ms intervals, 0.1 J counts.
+    #[test]
+    fn shares_follow_the_learned_baselines_and_say_when_blind() {
+        let mut split = ModuleSplit::new(EnergyMetering::PerModule);
+        let (mut e2, mut e3) = (0.0f64, 0.0f64);
+        let reading = |e2: f64, e3: f64, good: bool| Signal {
+            value: MeterCounters {
+                energy_module_1: Some(Counter { raw: 0, scale: 0.1 }),
+                energy_module_2: Some(Counter {
+                    raw: (e2 * 10.0).round() as u32,
+                    scale: 0.1,
+                }),
+                energy_module_3: Some(Counter {
+                    raw: (e3 * 10.0).round() as u32,
+                    scale: 0.1,
+                }),
+                ..MeterCounters::default()
+            },
+            good,
+        };
+        // (scans, pump 1, vibration, pump 2, reading good) -> pump 1 kJ, pump 2 kJ added,
+        // blind intervals added
+        let phases = [
+            // Pumps on from the start (the first reading only starts the intervals): nothing
+            // learned yet, the whole rise of the 4 intervals is the pumps'.
+            (5, true, true, true, true, 0.16, 0.208, [4, 4]),
+            // Pumps off: the co-metered drives' power is learned (vibration on).
+            (10, false, true, false, true, 0.0, 0.0, [0, 0]),
+            // Pumps on again, vibration on: exact shares.
+            (20, true, true, true, true, 0.6, 0.8, [0, 0]),
+            // Vibration off with pump 1 on: that state is not known yet.
+            (3, true, false, false, true, 0.0915, 0.0, [3, 0]),
+            // Learn it, then use it.
+            (10, false, false, false, true, 0.0, 0.0, [0, 0]),
+            (10, true, false, false, true, 0.3, 0.0, [0, 0]),
+            // A gap: blind once per pump.
+            (2, true, true, true, false, 0.0, 0.0, [1, 1]),
+            // The first good reading after it accounts nothing (it restarts the intervals).
+            (1, true, true, true, true, 0.0, 0.0, [0, 0]),
+            (10, true, true, true, true, 0.3, 0.4, [0, 0]),
+        ];
+        let mut last = (0.0, 0.0, [0, 0]);
+        let mut t = 0.0;
+        for (n, (scans, p1, vib, p2, good, want_1, want_2, want_blind)) in
+            phases.into_iter().enumerate()
+        {
+            let applied = Commands {
+                vacuum_pump_1_on: p1,
+                vibration_conveyor_on: vib,
+                vacuum_pump_2_on: p2,
+                ..Commands::OFF
+            };
+            for _ in 0..scans {
+                t += 0.1;
+                let vib_w = if vib { 100.0 } else { 5.0 };
+                e2 += 0.1 * (vib_w + if p1 { 300.0 } else { 0.0 });
+                e3 += 0.1 * (120.0 + if p2 { 400.0 } else { 0.0 });
+                let mut m = reading(e2, e3, good);
+                split.scan(t, &mut m, &applied);
+            }
+            let s = split.shares();
+            let got = (
+                s.vacuum_pump_1_kj - last.0,
+                s.vacuum_pump_2_kj - last.1,
+                [s.blind[0] - last.2[0], s.blind[1] - last.2[1]],
+            );
+            assert!(
+                (got.0 - want_1).abs() < 1e-3
+                    && (got.1 - want_2).abs() < 1e-3
+                    && got.2 == want_blind,
+                "phase {n}: {got:?}"
+            );
+            last = (s.vacuum_pump_1_kj, s.vacuum_pump_2_kj, s.blind);
+        }
+        // Metered per drive, the split does nothing.
+        let mut per_drive = ModuleSplit::new(EnergyMetering::PerDrive);
+        let mut m = reading(1.0, 1.0, true);
+        per_drive.scan(0.1, &mut m, &Commands::OFF);
+        per_drive.scan(0.2, &mut m, &Commands::OFF);
+        assert_eq!(m.value.pump_shares, PumpShares::default());
+    }
+}

@@ -3,7 +3,8 @@
 //! than the map's `max_rate` is refused (Bad tag, the scan's inputs and the decision period
 //! not good), with one message that suggests the other word order when it would have been
 //! plausible. Driven through the in-memory bank ([`MemoryBank`]) with the repository's
-//! `io_map.toml`, whose `energy_total` is here declared in the wrong word order.
+//! `io_map.toml`, whose `energy_vacuum_pump_1` (a meter the control program uses: `energy_total`
+//! is evaluation only) is here declared in the wrong word order.
 
 use runtime::control::{Action, ControlConfig, Controller, PeriodOutcome, ProcessInputs};
 use runtime::image::Quality;
@@ -18,10 +19,10 @@ fn default_map_text() -> String {
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// The default map with `energy_total`'s block edited by `edit`.
-fn with_energy_total(edit: impl Fn(&str) -> String) -> String {
+/// The default map with `name`'s block edited by `edit`.
+fn with_signal(name: &str, edit: impl Fn(&str) -> String) -> String {
     let text = default_map_text();
-    let start = text.find("name = \"energy_total\"").expect("energy_total");
+    let start = text.find(&format!("name = \"{name}\"")).expect(name);
     let end = start + text[start..].find("[[signal]]").expect("a next signal");
     format!(
         "{}{}{}",
@@ -31,11 +32,14 @@ fn with_energy_total(edit: impl Fn(&str) -> String) -> String {
     )
 }
 
+/// A counter every map must have (the check refuses its wrong kind with the line).
+const COUNTER: &str = "volume_delivered";
+
 #[test]
 fn a_float_counter_is_refused_at_check_and_at_bind() {
-    let text = with_energy_total(|b| {
+    let text = with_signal(COUNTER, |b| {
         b.replace("type = \"u32\"", "type = \"f32\"")
-            .replace("max_rate = 10000.0\n", "")
+            .replace("max_rate = 50.0\n", "")
     });
     let line = text
         .lines()
@@ -49,7 +53,7 @@ fn a_float_counter_is_refused_at_check_and_at_bind() {
     assert_eq!(
         e.to_string(),
         format!(
-            "f32.toml:{line}: signal \"energy_total\": key \"type\": the control program needs {why} it reads, found type f32"
+            "f32.toml:{line}: signal \"volume_delivered\": key \"type\": the control program needs {why} it reads, found type f32"
         )
     );
     let map = IoMap::parse("f32.toml", &text, &[]).expect("valid without the program's needs");
@@ -59,15 +63,15 @@ fn a_float_counter_is_refused_at_check_and_at_bind() {
     assert_eq!(
         e.to_string(),
         format!(
-            "f32.toml: signal \"energy_total\": the control program needs {why} it reads, found type f32 with access \"read\""
+            "f32.toml: signal \"volume_delivered\": the control program needs {why} it reads, found type f32 with access \"read\""
         )
     );
     // `max_rate` on a float is refused where it is written.
-    let text = with_energy_total(|b| b.replace("type = \"u32\"", "type = \"f32\""));
+    let text = with_signal(COUNTER, |b| b.replace("type = \"u32\"", "type = \"f32\""));
     let line = text
         .lines()
         .enumerate()
-        .skip_while(|(_, l)| *l != "name = \"energy_total\"")
+        .skip_while(|(_, l)| *l != "name = \"volume_delivered\"")
         .find(|(_, l)| l.starts_with("max_rate"))
         .expect("its max_rate")
         .0
@@ -78,7 +82,7 @@ fn a_float_counter_is_refused_at_check_and_at_bind() {
     assert_eq!(
         e.to_string(),
         format!(
-            "f32.toml:{line}: signal \"energy_total\": key \"max_rate\": applies to integer counters (u16, i16, u32, i32) only, not f32"
+            "f32.toml:{line}: signal \"volume_delivered\": key \"max_rate\": applies to integer counters (u16, i16, u32, i32) only, not f32"
         )
     );
 }
@@ -101,11 +105,13 @@ impl Controller for Recorder {
 
 #[test]
 fn a_counter_in_the_wrong_word_order_is_refused_and_not_learned_from() {
-    // The device holds energy_total high word first (big); the map says little.
-    let text = with_energy_total(|b| b.replace("word_order = \"big\"", "word_order = \"little\""));
+    // The device holds energy_vacuum_pump_1 high word first (big); the map says little.
+    let text = with_signal("energy_vacuum_pump_1", |b| {
+        b.replace("word_order = \"big\"", "word_order = \"little\"")
+    });
     let map = IoMap::parse("swapped.toml", &text, required_signals(false))
         .unwrap_or_else(|e| panic!("{e}"));
-    let id = map.signal("energy_total").expect("mapped");
+    let id = map.signal("energy_vacuum_pump_1").expect("mapped");
     let address = usize::from(map[id].address);
     let mut bank = MemoryBank::for_map(&map);
     let config = ScanConfig {
@@ -156,14 +162,14 @@ fn a_counter_in_the_wrong_word_order_is_refused_and_not_learned_from() {
     assert_eq!(fault.suggested_word_order, Some("big"));
     assert_eq!(
         fault.to_string(),
-        "signal \"energy_total\": implausible counter: rose 32768.0 J in 0.010 s (max_rate 10000 J/s); 5 reading(s) refused, their periods not good; with word_order = \"big\" it would have risen 0.5 J: check the map's word_order"
+        "signal \"energy_vacuum_pump_1\": implausible counter: rose 32768.0 J in 0.010 s (max_rate 10000 J/s); 5 reading(s) refused, their periods not good; with word_order = \"big\" it would have risen 0.5 J: check the map's word_order"
     );
     // The other counters of the same device were never refused.
     assert!(
         report
             .counter_faults
             .iter()
-            .all(|f| f.signal == "energy_total")
+            .all(|f| f.signal == "energy_vacuum_pump_1")
     );
 }
 
@@ -171,7 +177,7 @@ fn a_counter_in_the_wrong_word_order_is_refused_and_not_learned_from() {
 fn a_counter_in_the_right_word_order_is_never_refused() {
     let map = IoMap::parse("ok.toml", &default_map_text(), required_signals(false))
         .unwrap_or_else(|e| panic!("{e}"));
-    let id = map.signal("energy_total").expect("mapped");
+    let id = map.signal("energy_vacuum_pump_1").expect("mapped");
     let address = usize::from(map[id].address);
     let mut bank = MemoryBank::for_map(&map);
     let mut scanner = Scanner::new(

@@ -72,7 +72,7 @@ impl Mode {
 
 const COILS: usize = 3;
 const DISCRETE_INPUTS: usize = 13;
-const INPUT_REGISTERS: usize = 43;
+const INPUT_REGISTERS: usize = 49;
 const HOLDING_REGISTERS: usize = 3;
 /// Mini hopper 1 level register of the map (0.01 %).
 const MINI_HOPPER_1_LEVEL: usize = 0;
