@@ -153,9 +153,10 @@ fn episode_energy_matches_per_drive_truth() {
         let (drive, module) = (go("io_map.toml"), go(PER_MODULE));
         assert_eq!(drive.episodes.len(), module.episodes.len());
         let (mut worst, mut sum, mut compared): (f64, f64, usize) = (0.0, 0.0, 0);
-        // After the first two episodes (the co-metered drives' power being learned), an
-        // episode good per drive is good per module too.
-        for (d, m) in drive.episodes.iter().zip(&module.episodes).skip(2) {
+        // After the first three episodes (measured: the pumps run before their co-metered
+        // drive's power in each state is known, so those episodes are not good per module),
+        // an episode good per drive is good per module too.
+        for (d, m) in drive.episodes.iter().zip(&module.episodes).skip(3) {
             if !d.good {
                 continue;
             }

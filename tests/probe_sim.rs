@@ -200,7 +200,7 @@ fn probe_names_the_one_signal_the_device_refuses() {
     assert_eq!(got["not_on_the_device"]["quality"], "bad");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("1 of 49 signals cannot be read")
+        stderr.contains("1 of 52 signals cannot be read")
             && stderr.contains("not_on_the_device (input_register 900, 30901)")
             && stderr.contains("IllegalDataAddress"),
         "{stderr}"

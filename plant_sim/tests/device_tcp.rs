@@ -225,7 +225,7 @@ async fn documented_exceptions_come_out_on_the_wire() {
         ),
         (
             "FC4 range past the end",
-            Request::ReadInputRegisters(41, 3),
+            Request::ReadInputRegisters(47, 3),
             IllegalDataAddress,
         ),
         (
