@@ -115,7 +115,7 @@ fn cycle_energy_matches_per_drive_truth() {
             let (drive, module) = (go("io_map.toml"), go(PER_MODULE));
             assert_eq!(drive.metering.energy, EnergyMetering::PerDrive);
             assert_eq!(module.metering.energy, EnergyMetering::PerModule);
-            for k in 0..2 {
+            for (k, &(tol_mean, tol_max)) in tolerance.iter().enumerate() {
                 // The first 20 s: the co-metered drives' power is being learned.
                 let (mean, max, n) = cycle_errors(&drive.cycles[k], &module.cycles[k], 20.0);
                 println!(
@@ -126,7 +126,6 @@ fn cycle_energy_matches_per_drive_truth() {
                     module.blind[k]
                 );
                 assert!(n >= 20, "{name}, {controller}, pump {}: {n} cycles", k + 1);
-                let (tol_mean, tol_max) = tolerance[k];
                 assert!(
                     mean <= tol_mean && max <= tol_max,
                     "{name}, {controller}, pump {}: error mean {mean}, max {max}",

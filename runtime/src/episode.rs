@@ -15,7 +15,10 @@
 //! `r = w_m · m − w_e · Σ e − w_p · p` (paper eq. 35), with `m` the volume delivered to the
 //! dosing demand (L), `Σ e` the energy of the supply stations' actuators (kJ: belt, vibration
 //! conveyor, vacuum pumps 1 and 2, electrical plus air as counted by the device), and `p` the
-//! overflow (spilled volume, L). A shortfall weight (default 0) can be added.
+//! overflow (spilled volume, L). A shortfall weight (default 0) can be added. Metered per
+//! module, `Σ e` is the modules' rise less the rotary feeder's estimated share of module 3
+//! ([`crate::metering`]); the device's total (`energy_total`, evaluation only) includes the
+//! feeder, and when it is not mapped the meters' own sum stands in for it.
 //!
 //! The run's totals ([`EpisodeAccount::run`]) add up the meters' increase scan by scan, from
 //! each good reading to the next, so they span a comm loss and a device restart (a reset

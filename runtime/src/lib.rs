@@ -46,6 +46,7 @@
 //! deadline (timing) -> [stepping clock: write `step`] -> read requests (plan, transport)
 //!   -> image: tags with quality -> process::Binding::decode -> ProcessInputs
 //!   -> [comm lost: ProcessInputs::distrust]
+//!   -> [metered per module: metering::ModuleSplit, the pumps' shares of their modules]
 //!   -> control::ControlProgram: controller every K scans -> sequence -> interlocks
 //!   -> Commands -> typed outputs + heartbeat -> write requests -> device
 //!   (and: meters -> episode::EpisodeAccount -> episode records, RunReport)

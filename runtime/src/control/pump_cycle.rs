@@ -75,6 +75,9 @@ impl PumpCycleTotals {
 
 /// Measures the pump cycles, scan by scan (see [`PumpCycle`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+// The meters at a cycle's start are held inline (the scan allocates nothing): two of these
+// per control program.
+#[allow(clippy::large_enum_variant)]
 pub(super) enum CycleMeter {
     #[default]
     Idle,
