@@ -21,6 +21,8 @@
 //! - [`control`]: the control program as pure logic over the process inputs: controllers
 //!   ([`control::ControllerKind`]), pump sequences, interlocks, feedback monitoring
 //!   ([`control::discrepancy`]: actuators that do not obey their command).
+//! - [`metering`]: which energy and air meters a map has (per drive or per module), and the
+//!   split of a module meter between the drives it serves.
 //! - [`episode`]: the run's account from the device's energy meters and the volumes the
 //!   control program measured (run totals, episodes of 15 s of plant time) and the reward of
 //!   eq. 35.
@@ -45,6 +47,7 @@
 //! deadline (timing) -> [stepping clock: write `step`] -> read requests (plan, transport)
 //!   -> image: tags with quality -> process::Binding::decode -> ProcessInputs
 //!   -> [comm lost: ProcessInputs::distrust]
+//!   -> [metered per module: metering::ModuleSplit, the pumps' shares of their modules]
 //!   -> control::ControlProgram: controller every K scans -> sequence -> interlocks
 //!   -> Commands -> typed outputs + heartbeat -> write requests -> device
 //!   (and: energy meters + control::volumes estimates -> episode::EpisodeAccount -> episode
@@ -64,6 +67,7 @@ pub mod events;
 pub mod fsio;
 pub mod image;
 pub mod io_map;
+pub mod metering;
 pub mod modbus;
 pub mod os;
 pub mod plan;

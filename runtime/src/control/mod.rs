@@ -48,7 +48,7 @@ pub mod volumes;
 
 use serde::{Deserialize, Serialize};
 
-use crate::episode::{RewardWeights, VolumeEstimates};
+use crate::episode::{ActuatorEnergy, Meters, RewardWeights, VolumeEstimates};
 pub use crate::process::{ProcessInputs, Signal};
 pub use discrepancy::{Actuator, Disagreement, Discrepancies, DiscrepancyAlarms};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
@@ -422,7 +422,7 @@ impl<C: Controller> ControlProgram<C> {
                 meters,
                 hopper(&inputs.mini_hopper_1_level_pct),
                 inflow[0],
-                |a, b| a.since(b).energy_kj.vacuum_pump_1,
+                |a, b| pump_energy(a.since(b), |e| e.vacuum_pump_1),
             ),
             self.cycle_meters[1].scan(
                 now_s,
@@ -433,7 +433,7 @@ impl<C: Controller> ControlProgram<C> {
                 meters,
                 hopper(&inputs.mini_hopper_2_level_pct),
                 inflow[1],
-                |a, b| a.since(b).energy_kj.vacuum_pump_2,
+                |a, b| pump_energy(a.since(b), |e| e.vacuum_pump_2),
             ),
         ];
         for ((slot, total), d) in self
@@ -670,4 +670,10 @@ pub fn default_learner(
         },
         seed,
     )
+}
+
+/// A pump's energy over a cycle from the meters' increase `m` (its own meter, or its share of
+/// its module's meter); None when that share could not be estimated ([`Meters::split_blind`]).
+fn pump_energy(m: Meters, pump: impl Fn(&ActuatorEnergy) -> f64) -> Option<f64> {
+    (!m.split_blind).then(|| pump(&m.energy_kj))
 }

@@ -35,6 +35,10 @@ pub struct StatusBit<const N: u32>;
 /// "unavailable", so that nothing acts on a made-up value.
 #[derive(Debug)]
 pub struct MaybeNumber;
+/// A wrapping counter that may be left unmapped (a meter the plant may not have): decoded
+/// as `Some(counter)`; an unmapped one reads `None`.
+#[derive(Debug)]
+pub struct Meter;
 /// An actuator's running feedback: a bit in the map, decoded as `Some(running)`; an
 /// unmapped one reads `None`, "no feedback" (the actuator is then not monitored).
 #[derive(Debug)]
@@ -50,6 +54,9 @@ impl Kind for MaybeNumber {
     const KIND: SignalKind = SignalKind::Number;
 }
 impl Kind for Counter {
+    const KIND: SignalKind = SignalKind::Counter;
+}
+impl Kind for Meter {
     const KIND: SignalKind = SignalKind::Counter;
 }
 impl Kind for Feedback {
@@ -99,6 +106,17 @@ impl Decode for Counter {
                 scale,
             },
             good: tag.quality.is_good(),
+        }
+    }
+}
+
+impl Decode for Meter {
+    type Value = Option<super::Counter>;
+    fn decode(tag: &Tag, scale: f64) -> Signal<Option<super::Counter>> {
+        let Signal { value, good } = Counter::decode(tag, scale);
+        Signal {
+            value: Some(value),
+            good,
         }
     }
 }

@@ -369,6 +369,11 @@ impl Learned {
     ) -> Option<f64> {
         let start = self.mark.meters?;
         let e = inputs.meters.get()?.since(&start);
+        // Metered per module, a period whose pump shares could not be estimated has no
+        // known `Σ e`: not learned from.
+        if e.split_blind {
+            return None;
+        }
         let w = &self.config.reward;
         let moved = match w.kind {
             RewardChoice::DemandRelative => -volumes.shortfall_l,
