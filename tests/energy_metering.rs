@@ -274,11 +274,11 @@ fn map_check_names_the_metering_and_refuses_an_incomplete_set() {
     for (file, line) in [
         (
             "io_map.toml",
-            "metering: energy metered per drive; instrument air metered, counted when the device's status says so",
+            "metering: energy metered per drive; instrument air metered and counted (unless a device `status` word says it does not count air)",
         ),
         (
             PER_MODULE,
-            "metering: energy metered per module (pump shares estimated from each module's meter); instrument air metered, counted when the device's status says so",
+            "metering: energy metered per module (pump shares estimated from each module's meter); instrument air metered and counted (unless a device `status` word says it does not count air)",
         ),
     ] {
         let out = map_check(&root.join(file));

@@ -90,8 +90,8 @@ pub enum EnergyMetering {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AirMetering {
-    /// The air counters are mapped: air is counted when the device's status says it counts
-    /// it (status bit 2), with each actuator's own counter.
+    /// The air counters are mapped: air is counted, with each actuator's own counter (a
+    /// device with a `status` word says whether it counts air, bit 2, and is followed).
     Metered,
     /// No air counters: air is not counted (`Σ e` is electrical only).
     NotCounted,
@@ -181,7 +181,8 @@ impl fmt::Display for Metering {
         match self.air {
             AirMetering::Metered => write!(
                 f,
-                "; instrument air metered, counted when the device's status says so"
+                "; instrument air metered and counted (unless a device `status` word says it \
+                 does not count air)"
             ),
             AirMetering::NotCounted => write!(f, "; instrument air not counted (no air counters)"),
         }

@@ -193,7 +193,7 @@ macro_rules! process_image {
             /// allocation, no panic.
             pub fn decode(&self, image: &Image) -> ProcessInputs {
                 let ids = &self.inputs;
-                ProcessInputs {
+                let inputs = ProcessInputs {
                     $($field: read::<kind::$kind $(<$kn>)?>(
                         image,
                         ids.$field,
@@ -215,7 +215,8 @@ macro_rules! process_image {
                         };
                         Signal { value, good }
                     },)*
-                }
+                };
+                self.complete(inputs)
             }
         }
     };

@@ -52,7 +52,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::image::Image;
 use crate::io_map::{Access, IoMap, Kind, Required};
-use crate::metering::{Metering, PumpShares};
+use crate::metering::{AirMetering, Metering, PumpShares};
 pub use bind::BindError;
 use bind::{Input, find, input, need, read};
 pub use plausible::{CounterCheck, CounterFault, CounterImplausible};
@@ -156,7 +156,7 @@ process_image! {
             /// feeder included: evaluation only. Unmapped: the meters' own sum is reported.
             energy_total: Meter, Reported else None;
             /// The device counts instrument air in its total (status word, bit 2).
-            /// Unmapped: air is taken as not counted.
+            /// Unmapped: air is counted exactly when the map meters it ([`Binding::decode`]).
             air_counted: StatusBit<2> = "status", Optional else false;
         } + derived {
             /// Each pump's estimated share of its module's meter so far (metering per
@@ -202,6 +202,17 @@ impl Binding {
     /// The map's metering.
     pub fn metering(&self) -> Metering {
         self.metering
+    }
+
+    /// What decoding derives from the map rather than from one signal: instrument air is
+    /// counted when the device says so (its `status` word), and, from a device that says
+    /// nothing (a real plant has no such status bit), exactly when the map meters air — the
+    /// engineer maps the air meters the plant has.
+    fn complete(&self, mut inputs: ProcessInputs) -> ProcessInputs {
+        if self.inputs.air_counted.is_none() {
+            inputs.meters.value.air_counted = self.metering.air == AirMetering::Metered;
+        }
+        inputs
     }
 
     /// The typed output handles.
