@@ -46,6 +46,9 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
                 map.device().socket_addr()
             );
             print!("{}", plant_listing(map.plant()));
+            for line in resolution_lines(&map) {
+                println!("{line}");
+            }
         }
         MapCommand::Table { file, csv } => {
             let map = load(&file)?;
@@ -77,7 +80,7 @@ pub fn signal_table() -> String {
             let declare = match s.kind {
                 SignalKind::Bit => "bool".to_owned(),
                 SignalKind::Number => "number".to_owned(),
-                SignalKind::Counter => "integer counter".to_owned(),
+                SignalKind::Counter => "int or f32 counter".to_owned(),
                 SignalKind::StatusBit(n) => format!("number (bit {n} used)"),
             };
             [
@@ -115,6 +118,30 @@ pub fn signal_table() -> String {
         out.push_str(&line(row.each_ref().map(String::as_str)));
     }
     out
+}
+
+/// One line per absolute `f32` counter: its resolution at full scale, a warning when that
+/// is coarser than one count ([`runtime::io_map::FloatResolution`]).
+pub fn resolution_lines(map: &IoMap) -> Vec<String> {
+    map.signals()
+        .iter()
+        .filter_map(|s| Some((s, s.float_resolution()?)))
+        .map(|(s, r)| {
+            let u = &s.unit;
+            let head = format!(
+                "signal \"{}\": absolute f32 counter: resolution {} {u} at full scale {} {u}",
+                s.name, r.step, r.full_scale
+            );
+            if r.coarse() {
+                format!(
+                    "warning: {head}, coarser than one count ({} {u}): an f32 holds every count only up to 2^24 counts ({} {u}); rescale the meter or map it as an integer counter",
+                    r.bound, r.exact_up_to
+                )
+            } else {
+                head
+            }
+        })
+        .collect()
 }
 
 /// Load and validate a map with every signal the control program needs.

@@ -33,6 +33,52 @@ fn map_check_prints_the_plant_with_units() {
     }
 }
 
+/// An absolute f32 counter: `map check` states its resolution at full scale, and warns when
+/// one f32 step there is coarser than one count (an f32 meter in J past 2^24 J).
+#[test]
+fn map_check_states_an_absolute_float_counters_resolution() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/io_map.toml"))
+        .expect("io_map.toml");
+    let block = |max: &str| {
+        text.replacen(
+            "name = \"energy_total\"\ntable = \"input_register\"\naddress = 32\ntype = \"u32\"\nscale = 0.1\n",
+            &format!(
+                "name = \"energy_total\"\ntable = \"input_register\"\naddress = 32\ntype = \"f32\"\nscale = 1.0\ncounter = \"absolute\"\nmax = {max}\n"
+            ),
+            1,
+        )
+    };
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    // (full scale J, the line map check prints)
+    let cases = [
+        (
+            "1000000.0",
+            "signal \"energy_total\": absolute f32 counter: resolution 0.0625 J at full scale 1000000 J",
+        ),
+        (
+            "100000000.0",
+            "warning: signal \"energy_total\": absolute f32 counter: resolution 8 J at full scale 100000000 J, coarser than one count (1 J): an f32 holds every count only up to 2^24 counts (16777216 J); rescale the meter or map it as an integer counter",
+        ),
+    ];
+    for (i, (max, line)) in cases.into_iter().enumerate() {
+        let edited = block(max);
+        assert_ne!(edited, text, "the energy_total block moved");
+        let path = dir.join(format!("absolute_{i}.toml"));
+        std::fs::write(&path, edited).expect("write the map");
+        let out = ecoscan(&["map", "check", &path.display().to_string()]);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{stdout}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            stdout.lines().any(|l| l == line),
+            "{line:?} not in\n{stdout}"
+        );
+    }
+}
+
 #[test]
 fn map_check_reports_every_error_an_unknown_key_included() {
     let dir = std::env::temp_dir().join(format!("ecoscan-map-cli-{}", std::process::id()));

@@ -18,7 +18,7 @@ use runtime::transport::MemoryBank;
 fn inputs(k: u32) -> ProcessInputs {
     // Levels sweep so that hysteresis, pump starts and interlocks all take their branches.
     let phase = f64::from(k % 2000) / 2000.0;
-    let counter = |raw: u32| Counter { raw, scale: 0.1 };
+    let counter = |raw: u32| Counter::counts(raw, 0.1);
     ProcessInputs {
         buffer_2_empty: Signal::good(phase < 0.1),
         buffer_2_full: Signal::good(phase > 0.8),

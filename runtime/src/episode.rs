@@ -356,7 +356,7 @@ mod tests {
     use super::*;
 
     fn c(raw: u32, scale: f64) -> Counter {
-        Counter { raw, scale }
+        Counter::counts(raw, scale)
     }
 
     fn meters(e: u32, air: u32, total: u32, ml: [u32; 3], air_counted: bool) -> MeterCounters {

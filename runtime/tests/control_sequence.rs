@@ -193,18 +193,9 @@ fn the_applied_action_reward_and_quality_of_a_period_are_reported() {
     let mut program = ControlProgram::new(probe(action), &config, 0.01);
     let mut inputs = calm_inputs();
     let meters = |energy_0p1j: u32, delivered_ml: u32, spilled_ml: u32| MeterCounters {
-        energy_belt_conveyor: Counter {
-            raw: energy_0p1j,
-            scale: 0.1,
-        },
-        volume_delivered: Counter {
-            raw: delivered_ml,
-            scale: 0.001,
-        },
-        volume_spilled: Counter {
-            raw: spilled_ml,
-            scale: 0.001,
-        },
+        energy_belt_conveyor: Counter::counts(energy_0p1j, 0.1),
+        volume_delivered: Counter::counts(delivered_ml, 0.001),
+        volume_spilled: Counter::counts(spilled_ml, 0.001),
         ..MeterCounters::default()
     };
     // Period 1 (scans 0..100): the belt counter wraps: u32::MAX - 4999 -> 5000 is 10 000

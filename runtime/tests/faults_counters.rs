@@ -1,5 +1,6 @@
-//! Counters that cannot lie: a counter must be an integer type in the map (an `f32` is
-//! refused at check and at bind, naming the signal and why), and a reading that rises faster
+//! Counters that cannot lie: a counter must be an integer type in the map (an `f32` not
+//! declared an absolute reading is refused at check and at bind, naming the signal and why;
+//! the absolute `f32` counter is tested in `faults_counters_absolute`), and a reading that rises faster
 //! than the map's `max_rate` is refused (Bad tag, the scan's inputs and the decision period
 //! not good), with one message that suggests the other word order when it would have been
 //! plausible. Driven through the in-memory bank ([`MemoryBank`]) with the repository's
@@ -13,23 +14,9 @@ use runtime::scan::{Clock, ScanConfig, Scanner};
 use runtime::timing::RtReport;
 use runtime::transport::MemoryBank;
 
-fn default_map_text() -> String {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
-    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// The default map with `energy_total`'s block edited by `edit`.
-fn with_energy_total(edit: impl Fn(&str) -> String) -> String {
-    let text = default_map_text();
-    let start = text.find("name = \"energy_total\"").expect("energy_total");
-    let end = start + text[start..].find("[[signal]]").expect("a next signal");
-    format!(
-        "{}{}{}",
-        &text[..start],
-        edit(&text[start..end]),
-        &text[end..]
-    )
-}
+#[path = "support/shipped_map.rs"]
+mod shipped_map;
+use shipped_map::{default_map_text, with_energy_total};
 
 #[test]
 fn a_float_counter_is_refused_at_check_and_at_bind() {
@@ -42,7 +29,7 @@ fn a_float_counter_is_refused_at_check_and_at_bind() {
         .position(|l| l == "type = \"f32\"")
         .expect("edited")
         + 1;
-    let why = "an integer counter (u16, i16, u32 or i32: its increase is a difference of raw counts, which a float's bits are not)";
+    let why = "a counter: an integer type (u16, i16, u32 or i32: its increase is a difference of raw counts, which a float's bits are not) or an f32 declared counter = \"absolute\"";
     let Err(e) = IoMap::parse("f32.toml", &text, required_signals(false)) else {
         panic!("an f32 counter passed the check");
     };
@@ -78,7 +65,7 @@ fn a_float_counter_is_refused_at_check_and_at_bind() {
     assert_eq!(
         e.to_string(),
         format!(
-            "f32.toml:{line}: signal \"energy_total\": key \"max_rate\": applies to integer counters (u16, i16, u32, i32) only, not f32"
+            "f32.toml:{line}: signal \"energy_total\": key \"max_rate\": applies to counters only: integer types (u16, i16, u32, i32), or an f32 declared counter = \"absolute\"; not f32"
         )
     );
 }

@@ -627,7 +627,7 @@ fn learning_is_told_every_faulty_period_is_not_good() {
 #[test]
 fn a_device_restart_resets_counters_without_a_bogus_wrap() {
     use runtime::episode::Counter;
-    let c = |raw: u32| Counter { raw, scale: 0.001 };
+    let c = |raw: u32| Counter::counts(raw, 0.001);
     // (earlier, now, expected increase in L)
     let cases: [(u32, u32, f64); 5] = [
         (1_000, 1_500, 0.5),               // plain increase

@@ -13,7 +13,7 @@ use counting_alloc::allocations;
 
 /// Plant inputs at step `k`: levels move, meters count up (energy 0.1 J, volume 1 mL).
 fn inputs(k: u32) -> ProcessInputs {
-    let c = |raw: u32, scale: f64| Counter { raw, scale };
+    let c = |raw: u32, scale: f64| Counter::counts(raw, scale);
     let level = 40.0 + f64::from(k % 20);
     ProcessInputs {
         buffer_1_full: Signal::good(true),

@@ -20,10 +20,7 @@ use counting_alloc::allocations;
 /// cycles are real numbers).
 fn inputs(t: f64) -> ProcessInputs {
     let wave = |period: f64, lo: f64, hi: f64| lo + (hi - lo) * (0.5 + 0.5 * (t / period).sin());
-    let counter = |per_s: f64| Counter {
-        raw: (t * per_s) as u32,
-        scale: 0.1,
-    };
+    let counter = |per_s: f64| Counter::counts((t * per_s) as u32, 0.1);
     ProcessInputs {
         buffer_2_full: Signal::good(wave(40.0, 0.0, 1.0) > 0.7),
         buffer_3_full: Signal::good(wave(55.0, 0.0, 1.0) > 0.8),

@@ -6,7 +6,7 @@
 
 use std::fmt;
 
-use super::DataType;
+use super::{CounterForm, DataType};
 use crate::modbus::Table;
 
 /// What is wrong, without the where (see [`MapError`]).
@@ -191,8 +191,29 @@ pub enum MapErrorKind {
         other_value: f64,
     },
     /// `max_rate` on a type whose raw values are not counts.
-    #[error("applies to integer counters (u16, i16, u32, i32) only, not {0}")]
+    #[error(
+        "applies to counters only: integer types (u16, i16, u32, i32), or an f32 declared counter = \"absolute\"; not {0}"
+    )]
     RateOnNonInteger(DataType),
+    /// `counter` with a value other than `wrapping` or `absolute`.
+    #[error("unknown counter form \"{0}\" (expected \"wrapping\" or \"absolute\")")]
+    UnknownCounterForm(String),
+    /// `counter` on a type the form does not admit.
+    #[error(
+        "counter = \"{}\" does not apply to type {data_type} (\"wrapping\": u16, i16, u32, i32; \"absolute\": f32)",
+        .form.name()
+    )]
+    CounterFormOnType {
+        /// The form given.
+        form: CounterForm,
+        /// The signal's type.
+        data_type: DataType,
+    },
+    /// An absolute `f32` counter without `max`, its full scale.
+    #[error(
+        "an absolute f32 counter needs max (its full scale), against which its resolution is stated"
+    )]
+    AbsoluteWithoutMax,
     /// `max` not above `min`.
     #[error("{max} is not above min {min}")]
     EmptyRange {

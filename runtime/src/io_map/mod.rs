@@ -49,6 +49,12 @@
 //! - `min`, `max` (finite, min < max): the engineering range. An input outside it is
 //!   [`Quality::Bad`](crate::image::Quality::Bad); an output is clamped into it.
 //! - `description`: free text for the register table.
+//! - `counter` (`wrapping` or `absolute`): how a counter's readings are taken. An integer
+//!   type is `wrapping` (the default; its increase a wrapping difference of raw counts). An
+//!   `f32` is a counter only when declared `absolute`: a meter's total as a float, its
+//!   increase a float subtraction; it must declare `max`, its full scale, and `map check`
+//!   warns when one f32 step there is coarser than one count (`scale`): an f32 holds every
+//!   count only up to 2^24 counts ([`FloatResolution`]).
 //! - `bit` (0..=[`MAX_BIT`]): a `bool` that is one bit of a register (0 = least significant),
 //!   as PLCs pack status words; read access only. The register is read once however many of
 //!   its bits are mapped; two signals on one bit overlap, distinct bits of a register do not.
@@ -108,8 +114,9 @@ pub use error::{MapError, MapErrorKind, MapErrors};
 pub use plant::{BeltConstants, PlantConstants, PumpConstants, plant_listing};
 pub use table::{register_table, register_table_csv};
 pub use types::{
-    Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
-    Kind, MAX_BIT, MAX_MAX_GAP, MAX_NAME_LEN, Required, Signal, SignalId, WordOrder,
+    Access, CounterForm, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS,
+    DataType, Device, F32_EXACT_COUNTS, FloatResolution, Kind, MAX_BIT, MAX_MAX_GAP, MAX_NAME_LEN,
+    Required, Signal, SignalId, WordOrder,
 };
 
 use position::{Lines, serde_error};

@@ -46,6 +46,7 @@ pub(super) struct RawSignal {
     pub(super) max: Option<Spanned<f64>>,
     pub(super) description: Option<Spanned<String>>,
     pub(super) max_rate: Option<Spanned<f64>>,
+    pub(super) counter: Option<Spanned<String>>,
     pub(super) bit: Option<Spanned<i64>>,
 }
 

@@ -114,6 +114,69 @@ impl WordOrder {
     }
 }
 
+/// How a counter's readings are taken (`counter` key of a signal).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CounterForm {
+    /// Raw integer counts that wrap modulo 2^32 like a real meter's register: the increase
+    /// is a wrapping difference of counts (the default of every integer type).
+    Wrapping,
+    /// An `f32` absolute reading (a meter that shows its total as a float): the increase is
+    /// a float subtraction, never wrapped, and a reading below the one before is a reset
+    /// (see [`crate::process::Counter::since`]), refused by the plausibility check.
+    Absolute,
+}
+
+impl CounterForm {
+    /// The name used in `io_map.toml`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            CounterForm::Wrapping => "wrapping",
+            CounterForm::Absolute => "absolute",
+        }
+    }
+
+    /// The one type each form admits a counter of: integer types wrap, `f32` is absolute.
+    pub const fn admits(self, data_type: DataType) -> bool {
+        match self {
+            CounterForm::Wrapping => data_type.is_integer(),
+            CounterForm::Absolute => matches!(data_type, DataType::F32),
+        }
+    }
+
+    pub(super) fn from_name(s: &str) -> Option<CounterForm> {
+        [CounterForm::Wrapping, CounterForm::Absolute]
+            .into_iter()
+            .find(|c| c.name() == s)
+    }
+}
+
+/// Counts an `f32` holds exactly: its significand has 24 bits (IEEE 754 binary32), so above
+/// 2^24 the step between two representable values is more than one.
+pub const F32_EXACT_COUNTS: f64 = 16_777_216.0;
+
+/// The resolution of an absolute `f32` counter at its full scale (`max`), and the bound it is
+/// held to: one count (the signal's `scale`), what an integer counter of the same scale
+/// resolves. An f32 meter in J at scale 1 holds every joule up to 2^24 J (16.8 MJ); above
+/// that, readings step by 2 J, then 4 J, and small increases are lost.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FloatResolution {
+    /// Full scale (the signal's `max`), engineering units.
+    pub full_scale: f64,
+    /// The step between two f32 readings at full scale, engineering units.
+    pub step: f64,
+    /// The bound: one count (`|scale|`), engineering units.
+    pub bound: f64,
+    /// Largest reading at which every count is held (2^24 counts), engineering units.
+    pub exact_up_to: f64,
+}
+
+impl FloatResolution {
+    /// Whether the step at full scale is coarser than the bound (`map check` warns).
+    pub fn coarse(&self) -> bool {
+        self.step > self.bound
+    }
+}
+
 /// Direction of a signal, as seen by the soft-PLC.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Access {
@@ -192,8 +255,12 @@ pub struct Signal {
     /// Free text for the register table (may be empty).
     pub description: String,
     /// Largest plausible increase of a counter, engineering units per second of plant
-    /// time (integer types only; checked on the process image's counters).
+    /// time (counters only: integer types or an absolute `f32`; checked on the process
+    /// image's counters).
     pub max_rate: Option<f64>,
+    /// How a counter's readings are taken (`counter` key); `None` when not written (an
+    /// integer type then wraps, an `f32` is no counter).
+    pub counter: Option<CounterForm>,
     /// For a `bool` in a register table: the bit of its register (0 = least significant),
     /// as PLCs pack status words. `None` for every other signal. Such a bit is always an
     /// input: writing one bit would need a read-modify-write of the whole register.
@@ -214,6 +281,31 @@ impl Signal {
     pub fn span(&self) -> Range<u32> {
         let start = u32::from(self.address);
         start..start + u32::from(self.data_type.width())
+    }
+
+    /// Whether the signal is an absolute `f32` counter reading (`counter = "absolute"`).
+    pub fn is_absolute_counter(&self) -> bool {
+        self.counter == Some(CounterForm::Absolute)
+    }
+
+    /// For an absolute `f32` counter with a full scale (`max`): its resolution there
+    /// ([`FloatResolution`]). None for every other signal.
+    pub fn float_resolution(&self) -> Option<FloatResolution> {
+        let full_scale = self.max.filter(|_| self.is_absolute_counter())?;
+        let raw = ((full_scale - self.offset) / self.scale).abs();
+        // The step between f32 values at `raw`: 2^(exponent - 23) (IEEE 754 binary32).
+        let at = raw as f32;
+        let step_raw = if at.is_finite() && at > 0.0 {
+            f64::from(f32::from_bits(at.to_bits() + 1)) - f64::from(at)
+        } else {
+            f64::from(f32::from_bits(1))
+        };
+        Some(FloatResolution {
+            full_scale,
+            step: step_raw * self.scale.abs(),
+            bound: self.scale.abs(),
+            exact_up_to: F32_EXACT_COUNTS * self.scale.abs() + self.offset,
+        })
     }
 
     /// Decimal places that show the signal's resolution, one raw count (`scale`): 0 for a
@@ -291,17 +383,23 @@ pub enum Kind {
     /// A numeric value (any register type).
     Number,
     /// A counter: an integer register type (its increase is a difference of raw counts,
-    /// which the raw bits of an `f32` are not).
+    /// which the raw bits of an `f32` are not), or an `f32` declared an absolute reading
+    /// (`counter = "absolute"`, its increase a float subtraction).
     Counter,
 }
 
 impl Kind {
-    /// Whether a signal of type `data_type` is what this kind needs.
-    pub const fn admits(self, data_type: DataType) -> bool {
+    /// Whether `signal` (its type and, for a counter, its declared form) is what this kind
+    /// needs.
+    pub fn admits(self, signal: &Signal) -> bool {
+        let data_type = signal.data_type;
         match self {
             Kind::Bit => matches!(data_type, DataType::Bool),
             Kind::Number => !matches!(data_type, DataType::Bool),
-            Kind::Counter => data_type.is_integer(),
+            Kind::Counter => signal
+                .counter
+                .unwrap_or(CounterForm::Wrapping)
+                .admits(data_type),
         }
     }
 }
@@ -366,7 +464,7 @@ impl fmt::Display for Required<'_> {
             Kind::Bit => "a bit",
             Kind::Number => "a number",
             Kind::Counter => {
-                "an integer counter (u16, i16, u32 or i32: its increase is a difference of raw counts, which a float's bits are not)"
+                "a counter: an integer type (u16, i16, u32 or i32: its increase is a difference of raw counts, which a float's bits are not) or an f32 declared counter = \"absolute\""
             }
         };
         let verb = match self.access {

@@ -22,9 +22,9 @@ use super::plant::{BELT_KEYS, PLANT_KEYS, PUMP_KEYS, PlantKey, value_of};
 use super::position::Lines;
 use super::raw::{RawDevice, RawFile, RawPlant, RawSignal};
 use super::{
-    Access, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS, DataType, Device,
-    IoMap, MAX_BIT, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, PlantConstants,
-    Required, Signal, WordOrder,
+    Access, CounterForm, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS,
+    DataType, Device, IoMap, MAX_BIT, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors,
+    PlantConstants, Required, Signal, WordOrder,
 };
 use crate::modbus::Table;
 
@@ -389,6 +389,25 @@ impl<'a> Validator<'a> {
             ok = false;
         }
 
+        let counter = self.key(at, "counter", &raw.counter, Absent::Default(None), |c| {
+            let form = CounterForm::from_name(c)
+                .ok_or_else(|| MapErrorKind::UnknownCounterForm(c.clone()))?;
+            match data_type {
+                Some(ty) if !form.admits(ty) => Err(MapErrorKind::CounterFormOnType {
+                    form,
+                    data_type: ty,
+                }),
+                // An absolute float's resolution depends on where in its range it reads:
+                // it is stated against the full scale (`FloatResolution`).
+                _ if form == CounterForm::Absolute && raw.max.is_none() => {
+                    Err(MapErrorKind::AbsoluteWithoutMax)
+                }
+                _ => Ok(Some(form)),
+            }
+        });
+        // A written `counter` is checked against the type above: a wrong form is its own
+        // error, not a reason to refuse `max_rate` too.
+        let declared_counter = raw.counter.is_some();
         let max_rate =
             self.key(
                 at,
@@ -396,7 +415,9 @@ impl<'a> Validator<'a> {
                 &raw.max_rate,
                 Absent::Default(None),
                 |&x| match data_type {
-                    Some(ty) if !ty.is_integer() => Err(MapErrorKind::RateOnNonInteger(ty)),
+                    Some(ty) if !ty.is_integer() && !declared_counter => {
+                        Err(MapErrorKind::RateOnNonInteger(ty))
+                    }
                     _ if !(x.is_finite() && x > 0.0) => Err(MapErrorKind::BadReal {
                         value: x,
                         expected: "finite and above 0",
@@ -470,9 +491,11 @@ impl<'a> Validator<'a> {
             Some(word_order),
             Some(access),
             Some(max_rate),
+            Some(counter),
             Some(bit),
         ) = (
-            name, table, address, data_type, scale, offset, word_order, access, max_rate, bit,
+            name, table, address, data_type, scale, offset, word_order, access, max_rate, counter,
+            bit,
         )
         else {
             return None;
@@ -495,6 +518,7 @@ impl<'a> Validator<'a> {
                 max,
                 description: raw.description.map(Spanned::into_inner).unwrap_or_default(),
                 max_rate,
+                counter,
                 bit,
                 line: header,
             },
@@ -517,7 +541,7 @@ impl<'a> Validator<'a> {
                 self.push(0, &subject, "", kind);
                 continue;
             };
-            if !need.kind.admits(sig.data_type) {
+            if !need.kind.admits(sig) {
                 let kind = MapErrorKind::RequiredWrongKind {
                     need: need.to_string(),
                     found: sig.data_type,

@@ -38,11 +38,11 @@ pub enum BindError {
     },
 }
 
-/// One bound input: its id and io_map scale.
+/// One bound input: its id and how its raw value reads.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Input {
     pub(super) id: SignalId,
-    pub(super) scale: f64,
+    pub(super) form: kind::Form,
 }
 
 /// `spec`'s signal in `map`, checked against its kind and direction; None when it is not
@@ -67,7 +67,7 @@ pub(super) fn find(
         };
     };
     let need = spec.required();
-    if !need.kind.admits(signal.data_type) || signal.access != need.access {
+    if !need.kind.admits(signal) || signal.access != need.access {
         return Err(BindError::Mismatch {
             file: map.file().to_owned(),
             name: spec.name,
@@ -93,7 +93,15 @@ pub(super) fn input(
     spec: &SignalSpec,
     stepping: bool,
 ) -> Result<Option<Input>, BindError> {
-    Ok(find(map, spec, stepping)?.and_then(|id| map.get(id).map(|s| Input { id, scale: s.scale })))
+    Ok(find(map, spec, stepping)?.and_then(|id| {
+        map.get(id).map(|s| Input {
+            id,
+            form: kind::Form {
+                scale: s.scale,
+                absolute: s.is_absolute_counter(),
+            },
+        })
+    }))
 }
 
 /// Decode one input of kind `K`; `absent` is what an unbound input reads.
@@ -102,11 +110,11 @@ pub(super) fn read<K: kind::Decode>(
     input: Option<Input>,
     absent: Signal<K::Value>,
 ) -> Signal<K::Value> {
-    let Some(Input { id, scale }) = input else {
+    let Some(Input { id, form }) = input else {
         return absent;
     };
     match image.tag(id) {
-        Some(tag) => K::decode(tag, scale),
+        Some(tag) => K::decode(tag, form),
         None => K::decode(
             &Tag {
                 value: 0.0,
@@ -114,7 +122,7 @@ pub(super) fn read<K: kind::Decode>(
                 quality: Quality::CommLost,
                 time_ns: 0,
             },
-            scale,
+            form,
         ),
     }
 }

@@ -10,12 +10,21 @@ pub trait Kind {
     const KIND: SignalKind;
 }
 
+/// How a bound signal's raw value reads, from its io_map entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Form {
+    /// The io_map scale (engineering unit per count).
+    pub scale: f64,
+    /// An absolute `f32` counter reading (`counter = "absolute"`).
+    pub absolute: bool,
+}
+
 /// An input kind: how a tag becomes a value.
 pub trait Decode: Kind {
     /// The decoded value.
     type Value: Copy + Default;
-    /// Decode `tag` (of a signal whose io_map scale is `scale`).
-    fn decode(tag: &Tag, scale: f64) -> Signal<Self::Value>;
+    /// Decode `tag` (of a signal whose io_map entry reads as `form`).
+    fn decode(tag: &Tag, form: Form) -> Signal<Self::Value>;
 }
 
 /// A bit: `raw != 0`.
@@ -24,7 +33,8 @@ pub struct Bit;
 /// A number in engineering units; not good when non-finite.
 #[derive(Debug)]
 pub struct Number;
-/// A wrapping counter: raw counts and scale.
+/// A counter: wrapping raw counts and scale, or an absolute `f32` reading; an absolute
+/// reading that is not a finite number is not good.
 #[derive(Debug)]
 pub struct Counter;
 /// Bit `N` of a status word (read as a number).
@@ -53,7 +63,7 @@ impl<const N: u32> Kind for StatusBit<N> {
 
 impl Decode for Bit {
     type Value = bool;
-    fn decode(tag: &Tag, _scale: f64) -> Signal<bool> {
+    fn decode(tag: &Tag, _form: Form) -> Signal<bool> {
         Signal {
             value: tag.raw != 0,
             good: tag.quality.is_good(),
@@ -63,7 +73,7 @@ impl Decode for Bit {
 
 impl Decode for Number {
     type Value = f64;
-    fn decode(tag: &Tag, _scale: f64) -> Signal<f64> {
+    fn decode(tag: &Tag, _form: Form) -> Signal<f64> {
         Signal {
             value: tag.value,
             good: tag.quality.is_good() && tag.value.is_finite(),
@@ -73,20 +83,23 @@ impl Decode for Number {
 
 impl Decode for Counter {
     type Value = super::Counter;
-    fn decode(tag: &Tag, scale: f64) -> Signal<super::Counter> {
+    fn decode(tag: &Tag, form: Form) -> Signal<super::Counter> {
         Signal {
             value: super::Counter {
                 raw: tag.raw,
-                scale,
+                scale: form.scale,
+                absolute: form.absolute,
             },
-            good: tag.quality.is_good(),
+            // An absolute reading's tag value is the float (times scale): NaN or infinite
+            // says the meter gave no number.
+            good: tag.quality.is_good() && (!form.absolute || tag.value.is_finite()),
         }
     }
 }
 
 impl<const N: u32> Decode for StatusBit<N> {
     type Value = bool;
-    fn decode(tag: &Tag, _scale: f64) -> Signal<bool> {
+    fn decode(tag: &Tag, _form: Form) -> Signal<bool> {
         // A bit beyond the 32 of the raw value is never set.
         let mask = 1u32.checked_shl(N).unwrap_or(0);
         Signal {
@@ -98,7 +111,7 @@ impl<const N: u32> Decode for StatusBit<N> {
 
 impl Decode for Feedback {
     type Value = Option<bool>;
-    fn decode(tag: &Tag, _scale: f64) -> Signal<Option<bool>> {
+    fn decode(tag: &Tag, _form: Form) -> Signal<Option<bool>> {
         Signal {
             value: Some(tag.raw != 0),
             good: tag.quality.is_good(),

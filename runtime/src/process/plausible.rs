@@ -9,8 +9,14 @@
 //! a jump of 65536 counts; when the reading with the words swapped would have been
 //! plausible, the fault says so ([`CounterFault`]).
 //!
+//! An absolute `f32` counter (`counter = "absolute"`) rises by the float subtraction of its
+//! readings; a reading below the one before is refused too (a fall: the meter was reset or
+//! the reading is wrong; the account counts it from zero, [`super::Counter::since`]), and its
+//! message says it fell.
+//!
 //! Every reading is compared with the one before it (good or not), so one glitch costs at most
-//! the scan of the glitch and the next. Only mapped counters with a `max_rate` are checked.
+//! the scan of the glitch and the next. Only mapped counters with a `max_rate` are checked for
+//! their rise; absolute counters are always checked for a fall.
 //!
 //! Guarantees: [`CounterCheck::check`] allocates nothing, logs nothing and never panics; the
 //! faults are recorded as plain numbers and turned into text only when asked
@@ -33,7 +39,11 @@ struct Watched {
     unit: String,
     scale: f64,
     decimals: usize,
+    /// The map's `max_rate`; infinite for an absolute counter without one (checked for a
+    /// fall only).
     max_rate: f64,
+    /// An absolute `f32` reading.
+    absolute: bool,
     /// A 32-bit counter (whose words could be swapped), with its declared order.
     word_order: Option<WordOrder>,
     /// The last reading: raw counts and plant time (s).
@@ -50,7 +60,7 @@ pub struct CounterImplausible {
     pub signal: &'static str,
     /// Plant time of the reading (s).
     pub at_s: f64,
-    /// The increase it showed (engineering units).
+    /// The increase it showed (engineering units); negative when an absolute reading fell.
     pub increase: f64,
     /// Over this much plant time (s).
     pub over_s: f64,
@@ -98,6 +108,12 @@ fn rise_text(
     max_rate: f64,
     d: usize,
 ) -> String {
+    if increase < 0.0 {
+        let fell = -increase;
+        return format!(
+            "signal \"{signal}\": implausible counter: its absolute reading fell {fell:.d$} {unit} in {over_s:.3} s (a reset or a wrong reading; counted from zero)"
+        );
+    }
     format!(
         "signal \"{signal}\": implausible counter: rose {increase:.d$} {unit} in {over_s:.3} s (max_rate {max_rate} {unit}/s)"
     )
@@ -118,7 +134,7 @@ pub struct CounterCheck {
 
 impl CounterCheck {
     /// The check of `map`'s counters (the process image's [`SignalKind::Counter`] signals
-    /// that are mapped and declare `max_rate`).
+    /// that are mapped and declare `max_rate` or are absolute readings).
     pub fn new(map: &IoMap) -> Self {
         let watched = SIGNALS
             .iter()
@@ -126,13 +142,20 @@ impl CounterCheck {
             .filter_map(|spec| {
                 let id = map.signal(spec.name)?;
                 let s = map.get(id)?;
+                let absolute = s.is_absolute_counter();
+                let max_rate = match (s.max_rate, absolute) {
+                    (Some(r), _) => r,
+                    (None, true) => f64::INFINITY,
+                    (None, false) => return None,
+                };
                 Some(Watched {
                     id,
                     name: spec.name,
                     unit: s.unit.clone(),
                     scale: s.scale,
                     decimals: message_decimals(s),
-                    max_rate: s.max_rate?,
+                    max_rate,
+                    absolute,
                     word_order: (s.data_type.width() == 2).then_some(s.word_order),
                     last: None,
                     refused: 0,
@@ -164,18 +187,22 @@ impl CounterCheck {
             };
             let over_s = now_s - then_s;
             let bound = w.max_rate * over_s;
+            let (scale, absolute) = (w.scale, w.absolute);
+            // The increase between two raw readings: wrapping counts, or for an absolute
+            // reading the signed float difference (negative when it fell).
             let increase = |now: u32, before: u32| {
-                Counter {
-                    raw: now,
-                    scale: w.scale,
-                }
-                .since(&Counter {
-                    raw: before,
-                    scale: w.scale,
-                })
+                let reading = |raw| Counter {
+                    raw,
+                    scale,
+                    absolute,
+                };
+                let (now, before) = (reading(now), reading(before));
+                now.absolute_change(&before)
+                    .unwrap_or_else(|| now.since(&before))
             };
             let rise = increase(raw, before);
-            if over_s <= 0.0 || rise <= bound {
+            let plausible = |rise: f64| (0.0..=bound).contains(&rise);
+            if over_s <= 0.0 || !rise.is_finite() || plausible(rise) {
                 continue;
             }
             image.mark_bad(w.id);
@@ -191,7 +218,7 @@ impl CounterCheck {
                         };
                         (other, increase(raw.rotate_left(16), before.rotate_left(16)))
                     })
-                    .filter(|&(_, s)| s <= bound);
+                    .filter(|&(_, s)| plausible(s));
                 let fault = CounterImplausible {
                     signal: w.name,
                     at_s: now_s,

@@ -35,25 +35,69 @@ impl<T: Copy> Signal<T> {
     }
 }
 
-/// One wrapping device counter: raw counts and the io_map scale (engineering unit per count).
+/// One device counter as read in a scan: raw counts and the io_map scale (engineering unit
+/// per count), or an absolute `f32` reading (`absolute`: `raw` holds the float's bits).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Counter {
-    /// Raw counter value.
+    /// Raw counter value (for an absolute reading, the bits of the `f32`).
     pub raw: u32,
     /// Engineering units per count.
     pub scale: f64,
+    /// An absolute `f32` reading (`counter = "absolute"` in the map), not wrapping counts.
+    #[serde(default)]
+    pub absolute: bool,
 }
 
 impl Counter {
-    /// The increase since `earlier`, in engineering units. The counter wraps modulo 2^32
-    /// like a real meter; a difference of 2^31 counts or more is not an increase but a reset
-    /// (the device restarted, e.g. after a comm loss), and the increase is then counted from
-    /// zero. (2^31 counts are 214 MJ at 0.1 J or 2147 m³ at 1 mL: no increase between two
-    /// readings of this plant comes near.)
+    /// A wrapping integer counter's reading.
+    pub const fn counts(raw: u32, scale: f64) -> Counter {
+        Counter {
+            raw,
+            scale,
+            absolute: false,
+        }
+    }
+
+    /// An absolute `f32` reading.
+    pub fn reading(value: f32, scale: f64) -> Counter {
+        Counter {
+            raw: value.to_bits(),
+            scale,
+            absolute: true,
+        }
+    }
+
+    /// The increase since `earlier`, in engineering units.
+    ///
+    /// Wrapping counts: the counter wraps modulo 2^32 like a real meter; a difference of
+    /// 2^31 counts or more is not an increase but a reset (the device restarted, e.g. after
+    /// a comm loss), and the increase is then counted from zero. (2^31 counts are 214 MJ at
+    /// 0.1 J or 2147 m³ at 1 mL: no increase between two readings of this plant comes near.)
+    ///
+    /// An absolute reading: the float subtraction of the two readings, never wrapped. A
+    /// reading below the one before is a reset (the meter restarted from zero), counted from
+    /// zero like the wrapping counter's; the plausibility check refuses that reading
+    /// ([`super::CounterCheck`]), so its period is not good. A non-finite reading is never
+    /// good ([`super::kind::Counter`]); should one reach here, the increase is 0.
     pub fn since(&self, earlier: &Counter) -> f64 {
+        if self.absolute {
+            let now = f64::from(f32::from_bits(self.raw));
+            let d = now - f64::from(f32::from_bits(earlier.raw));
+            let d = if d < 0.0 { now } else { d };
+            return if d.is_finite() { d * self.scale } else { 0.0 };
+        }
         let d = self.raw.wrapping_sub(earlier.raw);
         let d = if d >= 1 << 31 { self.raw } else { d };
         f64::from(d) * self.scale
+    }
+
+    /// For an absolute reading: the signed float difference since `earlier` (engineering
+    /// units; negative when it fell). None for wrapping counts.
+    pub fn absolute_change(&self, earlier: &Counter) -> Option<f64> {
+        self.absolute.then(|| {
+            (f64::from(f32::from_bits(self.raw)) - f64::from(f32::from_bits(earlier.raw)))
+                * self.scale
+        })
     }
 }
 
@@ -115,7 +159,8 @@ pub enum SignalKind {
     Bit,
     /// A number in engineering units (a non-finite one is not good).
     Number,
-    /// A wrapping device counter: raw counts and the map's scale ([`Counter`]).
+    /// A device counter: wrapping raw counts and the map's scale, or an absolute `f32`
+    /// reading ([`Counter`]).
     Counter,
     /// Bit `n` (from 0) of a status word held in a register.
     StatusBit(u32),
