@@ -39,12 +39,30 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
     match cmd {
         MapCommand::Check { file } => {
             let map = load(&file)?;
-            println!(
-                "{}: ok, {} signals, device {}",
-                map.file(),
-                map.len(),
-                map.device().socket_addr()
-            );
+            if let [device] = map.devices() {
+                println!(
+                    "{}: ok, {} signals, device {}",
+                    map.file(),
+                    map.len(),
+                    device.socket_addr()
+                );
+            } else {
+                println!(
+                    "{}: ok, {} signals, {} devices",
+                    map.file(),
+                    map.len(),
+                    map.devices().len()
+                );
+                for (id, d) in map.device_ids().zip(map.devices()) {
+                    let signals = map.signals().iter().filter(|s| s.device == id).count();
+                    println!(
+                        "device \"{}\": {} unit {}, {signals} signals",
+                        d.name,
+                        d.socket_addr(),
+                        d.unit_id
+                    );
+                }
+            }
             print!("{}", plant_listing(map.plant()));
             for line in resolution_lines(&map) {
                 println!("{line}");

@@ -135,3 +135,73 @@ fn readme_lists_the_control_programs_signals_and_the_status_bits() {
         assert!(readme.contains(&row), "README lacks {row}");
     }
 }
+
+/// A map with two devices, the shipped map's plant PLC and a separate energy meter holding
+/// `energy_total`: `map check` lists each device with its signals, `map table` heads each
+/// device's rows, and the CSV names each row's device.
+#[test]
+fn map_check_and_table_show_each_device() {
+    let shipped = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/io_map.toml"))
+        .expect("io_map.toml");
+    let meter = "[[device]]\nname = \"meter\"\nhost = \"127.0.0.1\"\nport = 5030\nunit_id = 7\ntimeout_ms = 20\n\n[[device]]\nname = \"plc\"\n";
+    let text = shipped
+        .replacen("[device]\n", meter, 1)
+        .replace("[[signal]]\n", "[[signal]]\ndevice = \"plc\"\n")
+        .replacen(
+            "device = \"plc\"\nname = \"energy_total\"",
+            "device = \"meter\"\nname = \"energy_total\"",
+            1,
+        );
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("two_devices.toml");
+    std::fs::write(&path, text).expect("write the map");
+    let file = path.display().to_string();
+    let out = ecoscan(&["map", "check", &file]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for line in [
+        format!("{file}: ok, 48 signals, 2 devices"),
+        "device \"meter\": 127.0.0.1:5030 unit 7, 1 signals".to_owned(),
+        "device \"plc\": 127.0.0.1:5020 unit 1, 47 signals".to_owned(),
+    ] {
+        assert!(
+            stdout.lines().any(|l| l == line),
+            "{line:?} not in\n{stdout}"
+        );
+    }
+    let out = ecoscan(&["map", "table", &file]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{table}");
+    // (line index, how it starts): header, rule, then each device's heading and rows.
+    let lines: Vec<&str> = table.lines().collect();
+    for (i, start) in [
+        (2, "device \"meter\": 127.0.0.1:5030 unit 7"),
+        (3, "energy_total "),
+        (4, "device \"plc\": 127.0.0.1:5020 unit 1"),
+        (5, "vacuum_pump_1_on "),
+    ] {
+        assert!(
+            lines.get(i).is_some_and(|l| l.starts_with(start)),
+            "line {i}: {start:?} in\n{table}"
+        );
+    }
+    assert_eq!(lines.len(), 2 + 2 + 48, "{table}");
+    let out = ecoscan(&["map", "table", "--csv", &file]);
+    let csv = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(rows[0].ends_with(",iec_type,device"), "{csv}");
+    assert!(
+        rows[1].starts_with("energy_total,") && rows[1].ends_with(",meter"),
+        "{csv}"
+    );
+    assert!(rows[2..].iter().all(|r| r.ends_with(",plc")), "{csv}");
+    // A run cannot yet exchange with two devices: it says so instead of sending every
+    // request to one of them.
+    let out = ecoscan(&["run", "--map", &file, "--duration", "0.1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("the map declares 2 devices"), "{stderr}");
+}

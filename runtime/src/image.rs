@@ -343,8 +343,13 @@ pub struct Image {
 
 impl Image {
     /// The image of `map`, with its [`Plan`]; `on_demand` outputs are kept out of the cyclic
-    /// writes (see [`Image::write_on_demand`]).
+    /// writes (see [`Image::write_on_demand`]). A map with several devices is refused
+    /// ([`PlanError::SeveralDevices`]): the image exchanges through one transport.
     pub fn new(map: &IoMap, on_demand: &[SignalId]) -> Result<Image, PlanError> {
+        // The image exchanges through one transport: every request must go to one device.
+        if map.devices().len() > 1 {
+            return Err(PlanError::SeveralDevices(map.devices().len()));
+        }
         let plan = Plan::new(map, on_demand)?;
         let initial = Tag {
             value: 0.0,

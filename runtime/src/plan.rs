@@ -1,6 +1,10 @@
 //! The request plan: which Modbus requests one scan makes, computed once at load.
 //!
-//! Coalescing: the signals of each table are sorted by address and
+//! Each device of the map has its own requests (a request never spans two devices; the
+//! requests are in device order, then table order): with several devices, each device's
+//! requests go to its own transport ([`Request::device`]).
+//!
+//! Coalescing: the signals of each device's table are sorted by address and
 //! grouped greedily into runs; a run becomes one request. A read run may bridge up to
 //! `[device] max_gap` unmapped addresses; a write run never bridges a gap (it would overwrite
 //! registers the map does not own). A run is split so that no request exceeds the spec's
@@ -21,12 +25,14 @@
 
 use std::ops::Range;
 
-use crate::io_map::{Access, IoMap, SignalId};
+use crate::io_map::{Access, DeviceId, IoMap, SignalId};
 use crate::modbus::{FunctionCode, Table};
 
 /// One planned request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Request {
+    /// The device the request goes to.
+    pub device: DeviceId,
     /// Function code.
     pub function: FunctionCode,
     /// Table.
@@ -60,6 +66,12 @@ pub enum PlanError {
     /// An on-demand id that is not in the map.
     #[error("on-demand signal #{0} is not in the map")]
     UnknownSignal(usize),
+    /// A map with several devices given to an exchange through one transport (the I/O
+    /// image): its requests would all go to one device.
+    #[error(
+        "the map declares {0} devices; this exchange goes through one transport, to one device"
+    )]
+    SeveralDevices(usize),
     /// An on-demand signal that the soft-PLC does not write.
     #[error("on-demand signal \"{0}\" is not an output (access = \"write\")")]
     NotAnOutput(String),
@@ -96,7 +108,6 @@ impl Plan {
                 return Err(PlanError::NotAnOutput(sig.name.clone()));
             }
         }
-        let max_gap = u32::from(map.device().max_gap);
         let mut plan = Plan {
             reads: Vec::new(),
             writes: Vec::new(),
@@ -107,34 +118,47 @@ impl Plan {
             bit_len: 0,
             word_len: 0,
         };
-        for table in Table::ALL {
-            let mut ids: Vec<SignalId> = map
-                .ids()
-                .filter(|&id| map[id].table == table && map[id].access == Access::Read)
-                .collect();
-            ids.sort_by_key(|&id| map[id].address);
-            let function = FunctionCode::read(table);
-            for run in runs(map, &ids, max_gap, function.max_quantity()) {
-                let r = plan.add(map, function, table, run);
-                plan.reads.push(r);
+        let devices: Vec<(DeviceId, u32)> = map
+            .device_ids()
+            .filter_map(|d| Some((d, u32::from(map.device_by_id(d)?.max_gap))))
+            .collect();
+        for &(device, max_gap) in &devices {
+            for table in Table::ALL {
+                let mut ids: Vec<SignalId> = map
+                    .ids()
+                    .filter(|&id| {
+                        let s = &map[id];
+                        s.device == device && s.table == table && s.access == Access::Read
+                    })
+                    .collect();
+                ids.sort_by_key(|&id| map[id].address);
+                let function = FunctionCode::read(table);
+                for run in runs(map, &ids, max_gap, function.max_quantity()) {
+                    let r = plan.add(map, device, function, table, run);
+                    plan.reads.push(r);
+                }
             }
         }
-        for table in Table::ALL {
-            let Some(function) = FunctionCode::write_multiple(table) else {
-                continue; // a read-only table
-            };
-            let mut ids: Vec<SignalId> = map
-                .ids()
-                .filter(|&id| {
-                    map[id].table == table
-                        && map[id].access == Access::Write
-                        && !on_demand.contains(&id)
-                })
-                .collect();
-            ids.sort_by_key(|&id| map[id].address);
-            for run in runs(map, &ids, 0, function.max_quantity()) {
-                let r = plan.add(map, function, table, run);
-                plan.writes.push(r);
+        for &(device, _) in &devices {
+            for table in Table::ALL {
+                let Some(function) = FunctionCode::write_multiple(table) else {
+                    continue; // a read-only table
+                };
+                let mut ids: Vec<SignalId> = map
+                    .ids()
+                    .filter(|&id| {
+                        let s = &map[id];
+                        s.device == device
+                            && s.table == table
+                            && s.access == Access::Write
+                            && !on_demand.contains(&id)
+                    })
+                    .collect();
+                ids.sort_by_key(|&id| map[id].address);
+                for run in runs(map, &ids, 0, function.max_quantity()) {
+                    let r = plan.add(map, device, function, table, run);
+                    plan.writes.push(r);
+                }
             }
         }
         for &id in on_demand {
@@ -152,14 +176,21 @@ impl Plan {
                 end: span.end,
                 ids: vec![id],
             };
-            let r = plan.add(map, function, sig.table, run);
+            let r = plan.add(map, sig.device, function, sig.table, run);
             plan.on_demand_index[id.index()] = u32::try_from(plan.on_demand.len()).ok();
             plan.on_demand.push(r);
         }
         Ok(plan)
     }
 
-    fn add(&mut self, map: &IoMap, function: FunctionCode, table: Table, run: Run) -> Request {
+    fn add(
+        &mut self,
+        map: &IoMap,
+        device: DeviceId,
+        function: FunctionCode,
+        table: Table,
+        run: Run,
+    ) -> Request {
         // Runs are at most 2000 entries and start within 0..=65535 (see `runs`).
         let quantity = u16::try_from(run.end - run.start).unwrap_or(u16::MAX);
         let address = u16::try_from(run.start).unwrap_or(u16::MAX);
@@ -177,6 +208,7 @@ impl Plan {
             self.members.push(id);
         }
         Request {
+            device,
             function,
             table,
             address,
@@ -189,7 +221,7 @@ impl Plan {
         }
     }
 
-    /// The read requests of one scan, in table order.
+    /// The read requests of one scan, in device order, then table order.
     pub fn reads(&self) -> &[Request] {
         &self.reads
     }

@@ -31,11 +31,11 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "unknown_key.toml",
-        r#"unknown_key.toml:12: signal "buffer_2_empty": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate, counter, bit"#,
+        r#"unknown_key.toml:12: signal "buffer_2_empty": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate, counter, bit, device"#,
     ),
     (
         "unknown_device_key.toml",
-        r#"unknown_device_key.toml:6: [device]: key "baud": unknown key; expected one of host, port, unit_id, timeout_ms, max_gap, reconnect_base_ms, reconnect_cap_ms"#,
+        r#"unknown_device_key.toml:6: [device]: key "baud": unknown key; expected one of name, host, port, unit_id, timeout_ms, max_gap, reconnect_base_ms, reconnect_cap_ms"#,
     ),
     (
         "unknown_top_key.toml",
@@ -458,12 +458,12 @@ buffer_volume_l = -1.0
         got,
         vec![
             r#"many.toml:3: [device]: key "port": 0 is outside 1..=65535"#,
-            r#"many.toml:4: [device]: key "baud": unknown key; expected one of host, port, unit_id, timeout_ms, max_gap, reconnect_base_ms, reconnect_cap_ms"#,
+            r#"many.toml:4: [device]: key "baud": unknown key; expected one of name, host, port, unit_id, timeout_ms, max_gap, reconnect_base_ms, reconnect_cap_ms"#,
             r#"many.toml:8: signal "a": key "address": required key is missing"#,
-            r#"many.toml:11: signal "a": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate, counter, bit"#,
+            r#"many.toml:11: signal "a": key "adress": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate, counter, bit, device"#,
             r#"many.toml:12: signal "a": key "type": type u16 needs a register table (input_register or holding_register), not coil"#,
             r#"many.toml:19: signal "b": key "scale": must be finite and non-zero, got 0"#,
-            r#"many.toml:20: signal "b": key "descripton": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate, counter, bit"#,
+            r#"many.toml:20: signal "b": key "descripton": unknown key; expected one of name, table, address, type, scale, offset, unit, word_order, access, min, max, description, max_rate, counter, bit, device"#,
             r#"many.toml:23: [plant]: key "buffer_volume_l": must be finite and above 0, got -1"#,
         ]
     );

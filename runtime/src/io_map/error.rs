@@ -37,6 +37,28 @@ pub enum MapErrorKind {
     /// The `[device]` table is absent.
     #[error("missing [device] table")]
     MissingDevice,
+    /// Two devices with one name.
+    #[error("duplicate device name; first defined at line {first_line}")]
+    DuplicateDevice {
+        /// Line of the first definition.
+        first_line: usize,
+    },
+    /// More devices than [`super::MAX_DEVICES`].
+    #[error("{count} devices; a map may declare at most {max}")]
+    TooManyDevices {
+        /// Devices declared.
+        count: usize,
+        /// The limit.
+        max: usize,
+    },
+    /// A signal names a device the map does not declare.
+    #[error("no device \"{name}\"; the map declares {known}")]
+    UnknownDevice {
+        /// The name given.
+        name: String,
+        /// The devices declared, quoted and comma-separated.
+        known: String,
+    },
     /// There is no `[[signal]]` at all.
     #[error("no [[signal]] tables")]
     NoSignals,

@@ -15,7 +15,9 @@
 //!
 //! `[device]`: `host` (an IP address, so that loading never blocks on name resolution),
 //! `port` (1..=65535), `unit_id` (0..=255), `timeout_ms` (1..=60000, the per-exchange bound).
-//! Optional keys added by the runtime:
+//! A map with several devices declares `[[device]]` entries instead, each with a `name`
+//! (`[a-z][a-z0-9_]*`, unique; a single `[device]` may name itself, default
+//! [`DEFAULT_DEVICE_NAME`]), at most [`MAX_DEVICES`]. Optional keys added by the runtime:
 //! - `max_gap` (0..=[`MAX_MAX_GAP`], default [`DEFAULT_MAX_GAP`]): read requests may bridge up to this many
 //!   unmapped addresses to save a request. Set 0 for devices that answer reads of unmapped
 //!   addresses with IllegalDataAddress. Writes never bridge gaps.
@@ -55,6 +57,10 @@
 //!   increase a float subtraction; it must declare `max`, its full scale, and `map check`
 //!   warns when one f32 step there is coarser than one count (`scale`): an f32 holds every
 //!   count only up to 2^24 counts ([`FloatResolution`]).
+//! - `device`: the name of the device that holds the signal; default the only device, and
+//!   required when the map has several. Each device has its own address space: signals of
+//!   two devices may share addresses. (The I/O image still exchanges with one device:
+//!   [`crate::image::Image::new`] refuses a map with several.)
 //! - `bit` (0..=[`MAX_BIT`]): a `bool` that is one bit of a register (0 = least significant),
 //!   as PLCs pack status words; read access only. The register is read once however many of
 //!   its bits are mapped; two signals on one bit overlap, distinct bits of a register do not.
@@ -73,9 +79,10 @@
 //!
 //! # Guarantees
 //!
-//! A validated [`IoMap`] has unique names, addresses that fit the 16-bit address space
-//! (computed with `checked_add`), no overlapping signals within a table (distinct bits of
-//! one register do not overlap), types that agree with
+//! A validated [`IoMap`] has at least one device, unique device and signal names, every
+//! signal on a declared device, addresses that fit the 16-bit address space
+//! (computed with `checked_add`), no overlapping signals within a device's table (distinct
+//! bits of one register do not overlap), types that agree with
 //! their table, finite non-zero scales, and every signal the control program declared as
 //! [`Required`]. Nothing here panics on file contents; indexing an `IoMap` with a
 //! [`SignalId`] from another map panics (ids are only made by the map they index).
@@ -114,9 +121,9 @@ pub use error::{MapError, MapErrorKind, MapErrors};
 pub use plant::{BeltConstants, PlantConstants, PumpConstants, plant_listing};
 pub use table::{register_table, register_table_csv};
 pub use types::{
-    Access, CounterForm, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS,
-    DataType, Device, F32_EXACT_COUNTS, FloatResolution, Kind, MAX_BIT, MAX_MAX_GAP, MAX_NAME_LEN,
-    Required, Signal, SignalId, WordOrder,
+    Access, CounterForm, DEFAULT_DEVICE_NAME, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS,
+    DEFAULT_RECONNECT_CAP_MS, DataType, Device, DeviceId, F32_EXACT_COUNTS, FloatResolution, Kind,
+    MAX_BIT, MAX_DEVICES, MAX_MAX_GAP, MAX_NAME_LEN, Required, Signal, SignalId, WordOrder,
 };
 
 use position::{Lines, serde_error};
@@ -127,7 +134,7 @@ use validate::Validator;
 #[derive(Debug, Clone, PartialEq)]
 pub struct IoMap {
     file: String,
-    device: Device,
+    devices: Vec<Device>,
     plant: PlantConstants,
     signals: Vec<Signal>,
 }
@@ -196,9 +203,34 @@ impl IoMap {
         &self.file
     }
 
-    /// The `[device]` section.
+    /// The first device: the only one of a map with a single `[device]`.
     pub fn device(&self) -> &Device {
-        &self.device
+        // A validated map has at least one device.
+        &self.devices[0]
+    }
+
+    /// Every device, in file order; `devices()[id.index()]` is the device of `id`.
+    pub fn devices(&self) -> &[Device] {
+        &self.devices
+    }
+
+    /// The ids of the devices, in file order.
+    pub fn device_ids(&self) -> impl Iterator<Item = DeviceId> + '_ {
+        (0..self.devices.len()).filter_map(|i| u8::try_from(i).ok().map(DeviceId))
+    }
+
+    /// The id of the device called `name`.
+    pub fn device_named(&self, name: &str) -> Option<DeviceId> {
+        self.devices
+            .iter()
+            .position(|d| d.name == name)
+            .and_then(|i| u8::try_from(i).ok())
+            .map(DeviceId)
+    }
+
+    /// The device of `id`, if `id` belongs to this map.
+    pub fn device_by_id(&self, id: DeviceId) -> Option<&Device> {
+        self.devices.get(id.index())
     }
 
     /// The `[plant]` section: the lab plant's figures where the file sets none.
@@ -206,10 +238,13 @@ impl IoMap {
         &self.plant
     }
 
-    /// Replace the device address (e.g. from `--device HOST:PORT`), keeping the rest.
+    /// Replace the first device's address (e.g. from `--device HOST:PORT`, for a map with
+    /// one device), keeping the rest.
     pub fn set_device_addr(&mut self, addr: SocketAddr) {
-        self.device.host = addr.ip();
-        self.device.port = addr.port();
+        if let Some(device) = self.devices.first_mut() {
+            device.host = addr.ip();
+            device.port = addr.port();
+        }
     }
 
     /// All signals in file order; `signals()[id.index()]` is the signal of `id`.

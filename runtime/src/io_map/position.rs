@@ -164,16 +164,20 @@ fn key_before(text: &str, offset: usize) -> String {
     key.trim_matches('"').to_string()
 }
 
-/// `[device]`, `[plant…]`, `signal "name"` or `signal #N` for the section containing line `line`.
+/// `[device]`, `device #N`, `[plant…]`, `signal "name"` or `signal #N` for the section containing line `line`.
 fn subject_at(text: &str, line: usize) -> String {
     let mut subject = String::new();
     let mut signal_index = 0usize;
+    let mut device_index = 0usize;
     for line in text.lines().take(line) {
         let line = line.trim();
         if line.starts_with("[[") {
             if line.starts_with("[[signal]]") {
                 signal_index += 1;
                 subject = format!("signal #{signal_index}");
+            } else if line.starts_with("[[device]]") {
+                device_index += 1;
+                subject = format!("device #{device_index}");
             } else {
                 subject.clear();
             }

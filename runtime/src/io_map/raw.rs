@@ -5,21 +5,54 @@
 //! validation ([`super::validate`]) reports everything else with the key's line. Integers are
 //! read as `i64` so that an out-of-range value is reported with its value, not as a type error.
 
-use serde::Deserialize;
+use std::fmt;
+
+use serde::de::value::{MapAccessDeserializer, SeqAccessDeserializer};
+use serde::de::{MapAccess, SeqAccess, Visitor};
+use serde::{Deserialize, Deserializer};
 use toml::Spanned;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawFile {
-    pub(super) device: Option<Spanned<RawDevice>>,
+    pub(super) device: Option<Spanned<RawDevices>>,
     pub(super) plant: Option<Spanned<RawPlant>>,
     #[serde(default)]
     pub(super) signal: Vec<Spanned<RawSignal>>,
 }
 
+/// `[device]` (one table: the only device) or `[[device]]` (an array of named tables).
+pub(super) enum RawDevices {
+    /// A single `[device]`.
+    One(Box<RawDevice>),
+    /// `[[device]]` entries, each with its span.
+    Many(Vec<Spanned<RawDevice>>),
+}
+
+impl<'de> Deserialize<'de> for RawDevices {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Either;
+        impl<'de> Visitor<'de> for Either {
+            type Value = RawDevices;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a [device] table or [[device]] tables")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<RawDevices, A::Error> {
+                RawDevice::deserialize(MapAccessDeserializer::new(map))
+                    .map(|d| RawDevices::One(Box::new(d)))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<RawDevices, A::Error> {
+                Vec::deserialize(SeqAccessDeserializer::new(seq)).map(RawDevices::Many)
+            }
+        }
+        d.deserialize_any(Either)
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawDevice {
+    pub(super) name: Option<Spanned<String>>,
     pub(super) host: Option<Spanned<String>>,
     pub(super) port: Option<Spanned<i64>>,
     pub(super) unit_id: Option<Spanned<i64>>,
@@ -48,6 +81,7 @@ pub(super) struct RawSignal {
     pub(super) max_rate: Option<Spanned<f64>>,
     pub(super) counter: Option<Spanned<String>>,
     pub(super) bit: Option<Spanned<i64>>,
+    pub(super) device: Option<Spanned<String>>,
 }
 
 /// `[plant]`: every key a number (see [`super::plant`] for the keys and their units).

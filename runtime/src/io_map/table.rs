@@ -1,6 +1,7 @@
 //! The register table an engineer hands to a PLC programmer: aligned text
-//! ([`register_table`]) and CSV ([`register_table_csv`]), one row per signal in table and
-//! address order, with the OpenPLC located variable at the signal's address and the function
+//! ([`register_table`]) and CSV ([`register_table_csv`]), one row per signal in device, table
+//! and address order (a map with several devices: a heading per device in the text, a
+//! `device` column in the CSV), with the OpenPLC located variable at the signal's address and the function
 //! codes ecoscan sends for it. Nothing here panics; both allocate (they are for the CLI, not
 //! the scan).
 
@@ -59,11 +60,24 @@ fn openplc(s: &Signal) -> String {
     }
 }
 
-/// The signals in table and address order: the order of every register table.
+/// The signals in device, table and address order: the order of every register table.
 fn in_table_order(map: &IoMap) -> Vec<&Signal> {
     let mut order: Vec<&Signal> = map.signals().iter().collect();
-    order.sort_by_key(|s| (s.table, s.address));
+    order.sort_by_key(|s| (s.device, s.table, s.address));
     order
+}
+
+/// The heading of a device's rows in a map with several devices: its name, address and unit.
+fn device_heading(map: &IoMap, s: &Signal) -> Option<String> {
+    let d = map
+        .device_by_id(s.device)
+        .filter(|_| map.devices().len() > 1)?;
+    Some(format!(
+        "device \"{}\": {} unit {}",
+        d.name,
+        d.socket_addr(),
+        d.unit_id
+    ))
 }
 
 /// The cells of [`TABLE_HEADER`] for each of `signals`.
@@ -121,7 +135,8 @@ fn table_rows(signals: &[&Signal]) -> Vec<[String; COLUMNS]> {
 /// registers (and word order), scale, offset, unit, access (R = read by the soft-PLC,
 /// RW = written), the function codes ecoscan sends, range, description.
 pub fn register_table(map: &IoMap) -> String {
-    let rows = table_rows(&in_table_order(map));
+    let order = in_table_order(map);
+    let rows = table_rows(&order);
     let mut widths = TABLE_HEADER.map(str::len);
     for row in &rows {
         for (w, cell) in widths.iter_mut().zip(row) {
@@ -154,7 +169,14 @@ pub fn register_table(map: &IoMap) -> String {
     line(&TABLE_HEADER);
     let rule: Vec<String> = widths.iter().map(|w| "-".repeat(*w)).collect();
     line(&rule.iter().map(String::as_str).collect::<Vec<_>>());
-    for row in &rows {
+    let mut device = None;
+    for (row, s) in rows.iter().zip(&order) {
+        if device != Some(s.device)
+            && let Some(heading) = device_heading(map, s)
+        {
+            line(&[heading.as_str()]);
+        }
+        device = Some(s.device);
         line(&row.iter().map(String::as_str).collect::<Vec<_>>());
     }
     out
@@ -184,13 +206,22 @@ pub fn register_table_csv(map: &IoMap) -> String {
     };
     // The text table's columns, plus what PLC tooling imports: the IEC 61131-3 elementary
     // type of the raw value.
+    // With several devices, each row also names its device (last, so that a single-device
+    // table keeps its columns).
+    let several = map.devices().len() > 1;
     let mut header = TABLE_HEADER.to_vec();
     header.push("iec_type");
+    if several {
+        header.push("device");
+    }
     row(&header);
     let order = in_table_order(map);
     for (r, s) in table_rows(&order).iter().zip(order) {
         let mut cells: Vec<&str> = r.iter().map(String::as_str).collect();
         cells.push(iec_type(s.data_type));
+        if several {
+            cells.push(map.device_by_id(s.device).map_or("", |d| d.name.as_str()));
+        }
         row(&cells);
     }
     out

@@ -22,6 +22,10 @@ pub const DEFAULT_RECONNECT_CAP_MS: u32 = 2_000;
 pub const MAX_MAX_GAP: u16 = MAX_READ_REGISTERS - 1;
 /// Highest accepted `bit`: a register holds 16 bits (Modbus spec 4.3).
 pub const MAX_BIT: u8 = 15;
+/// The name of a single `[device]` that names none.
+pub const DEFAULT_DEVICE_NAME: &str = "device";
+/// Most devices a map may declare.
+pub const MAX_DEVICES: usize = 32;
 /// Longest accepted signal name, in bytes.
 pub const MAX_NAME_LEN: usize = 64;
 
@@ -227,6 +231,17 @@ impl SignalId {
     }
 }
 
+/// Index of a device in its [`IoMap`](super::IoMap) (file order): `devices()[id.index()]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+pub struct DeviceId(pub(super) u8);
+
+impl DeviceId {
+    /// The index into [`IoMap::devices`](super::IoMap::devices).
+    pub const fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
 /// One validated signal.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Signal {
@@ -265,6 +280,8 @@ pub struct Signal {
     /// as PLCs pack status words. `None` for every other signal. Such a bit is always an
     /// input: writing one bit would need a read-modify-write of the whole register.
     pub bit: Option<u8>,
+    /// The device that holds the signal (`device` key; the only device when there is one).
+    pub device: DeviceId,
     /// Line of the signal's `[[signal]]` header in the file.
     pub line: usize,
 }
@@ -349,9 +366,12 @@ impl Signal {
     }
 }
 
-/// The `[device]` section, validated.
+/// A `[device]` section (or one `[[device]]` entry), validated.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Device {
+    /// The device's name (`name` key; [`DEFAULT_DEVICE_NAME`] for a single `[device]` that
+    /// names none). Unique in a map.
+    pub name: String,
     /// IP address of the Modbus TCP server.
     pub host: IpAddr,
     /// TCP port.

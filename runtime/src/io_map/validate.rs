@@ -20,13 +20,17 @@ use toml::Spanned;
 
 use super::plant::{BELT_KEYS, PLANT_KEYS, PUMP_KEYS, PlantKey, value_of};
 use super::position::Lines;
-use super::raw::{RawDevice, RawFile, RawPlant, RawSignal};
+use super::raw::{RawDevice, RawDevices, RawFile, RawPlant, RawSignal};
 use super::{
-    Access, CounterForm, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS, DEFAULT_RECONNECT_CAP_MS,
-    DataType, Device, IoMap, MAX_BIT, MAX_MAX_GAP, MAX_NAME_LEN, MapError, MapErrorKind, MapErrors,
-    PlantConstants, Required, Signal, WordOrder,
+    Access, CounterForm, DEFAULT_DEVICE_NAME, DEFAULT_MAX_GAP, DEFAULT_RECONNECT_BASE_MS,
+    DEFAULT_RECONNECT_CAP_MS, DataType, Device, DeviceId, IoMap, MAX_BIT, MAX_DEVICES, MAX_MAX_GAP,
+    MAX_NAME_LEN, MapError, MapErrorKind, MapErrors, PlantConstants, Required, Signal, WordOrder,
 };
 use crate::modbus::Table;
+
+/// The device of a signal that names a device when one of the map's devices has an invalid
+/// name: out of range of every map (at most [`MAX_DEVICES`] devices), never in a valid one.
+const UNRESOLVED_DEVICE: DeviceId = DeviceId(u8::MAX);
 
 /// Where a section's errors are reported: its subject and the line of its header.
 #[derive(Clone, Copy)]
@@ -117,16 +121,109 @@ impl<'a> Validator<'a> {
         }
     }
 
-    fn device(&mut self, raw: Option<Spanned<RawDevice>>) -> Option<Device> {
+    /// `[device]` or `[[device]]`: the devices in file order, and their names as written, one
+    /// per device (a device whose other keys failed keeps its name, so that its signals still
+    /// resolve; `None` for one whose name failed). `None` after an error.
+    fn devices(
+        &mut self,
+        raw: Option<Spanned<RawDevices>>,
+    ) -> (Option<Vec<Device>>, Vec<Option<String>>) {
         let Some(raw) = raw else {
             self.push(1, "", "device", MapErrorKind::MissingDevice);
-            return None;
+            return (None, Vec::new());
+        };
+        let header = self.lines.of_span(&raw.span());
+        let entries: Vec<(Option<String>, usize, RawDevice)> = match raw.into_inner() {
+            RawDevices::One(d) => vec![(None, header, *d)],
+            RawDevices::Many(list) => list
+                .into_iter()
+                .enumerate()
+                .map(|(i, d)| {
+                    let line = self.lines.of_span(&d.span());
+                    (Some(format!("device #{}", i + 1)), line, d.into_inner())
+                })
+                .collect(),
+        };
+        if entries.is_empty() {
+            self.push(header, "", "device", MapErrorKind::MissingDevice);
+            return (None, Vec::new());
+        }
+        if entries.len() > MAX_DEVICES {
+            let kind = MapErrorKind::TooManyDevices {
+                count: entries.len(),
+                max: MAX_DEVICES,
+            };
+            self.push(header, "", "device", kind);
+            return (None, Vec::new());
+        }
+        let mut ok = true;
+        let mut devices = Vec::with_capacity(entries.len());
+        let mut names: Vec<Option<String>> = Vec::with_capacity(entries.len());
+        let mut first_lines: HashMap<String, usize> = HashMap::new();
+        for (numbered, header, raw) in entries {
+            let device = self.device(numbered.as_deref(), header, raw);
+            let name = device.as_ref().map(|(_, name)| name.clone());
+            if let Some(name) = &name
+                && let Some(&first_line) = first_lines.get(name)
+            {
+                let subject = format!("device \"{name}\"");
+                self.push(
+                    header,
+                    &subject,
+                    "name",
+                    MapErrorKind::DuplicateDevice { first_line },
+                );
+                ok = false;
+            }
+            if let Some(name) = &name {
+                first_lines.entry(name.clone()).or_insert(header);
+            }
+            names.push(name);
+            match device {
+                Some((Some(d), _)) => devices.push(d),
+                _ => ok = false,
+            }
+        }
+        (ok.then_some(devices), names)
+    }
+
+    /// One device: `numbered` is `device #N` for a `[[device]]` entry (its `name` then
+    /// required), `None` for a single `[device]`. Its name (when valid) even if another key
+    /// failed.
+    fn device(
+        &mut self,
+        numbered: Option<&str>,
+        header: usize,
+        raw: RawDevice,
+    ) -> Option<(Option<Device>, String)> {
+        let absent_name = match numbered {
+            Some(_) => Absent::Required,
+            None => Absent::Default(DEFAULT_DEVICE_NAME.to_owned()),
+        };
+        let first = Section {
+            subject: numbered.unwrap_or("[device]"),
+            header,
+        };
+        let name = self.key(first, "name", &raw.name, absent_name, |n| {
+            if valid_name(n) {
+                Ok(n.clone())
+            } else {
+                Err(MapErrorKind::InvalidName(n.clone()))
+            }
+        })?;
+        let subject = match numbered {
+            Some(_) => format!("device \"{name}\""),
+            None => "[device]".to_owned(),
         };
         let at = Section {
-            subject: "[device]",
-            header: self.lines.of_span(&raw.span()),
+            subject: &subject,
+            header,
         };
-        let raw = raw.into_inner();
+        Some((self.device_keys(at, name.clone(), raw), name))
+    }
+
+    /// The keys of one device but its name.
+    fn device_keys(&mut self, at: Section<'_>, name: String, raw: RawDevice) -> Option<Device> {
         let host = self.key(at, "host", &raw.host, Absent::Required, |h| {
             h.parse::<IpAddr>()
                 .map_err(|_| MapErrorKind::HostNotIp(h.clone()))
@@ -188,6 +285,7 @@ impl<'a> Validator<'a> {
             return None;
         }
         Some(Device {
+            name,
             host,
             port,
             unit_id,
@@ -286,8 +384,13 @@ impl<'a> Validator<'a> {
         ok
     }
 
-    /// Validate one signal; `index` is 1-based.
-    fn signal(&mut self, index: usize, raw: Spanned<RawSignal>) -> Option<(Signal, KeyLines)> {
+    /// Validate one signal; `index` is 1-based, `devices` the names of the map's devices.
+    fn signal(
+        &mut self,
+        index: usize,
+        raw: Spanned<RawSignal>,
+        devices: &[Option<String>],
+    ) -> Option<(Signal, KeyLines)> {
         let header = self.lines.of_span(&raw.span());
         let raw = raw.into_inner();
         let mut ok = true;
@@ -454,6 +557,35 @@ impl<'a> Validator<'a> {
                 (Some(access), _) => Ok(access),
             },
         );
+        // With one device (or none valid: its error is reported) a signal needs not name it.
+        let absent_device = if devices.len() > 1 {
+            Absent::Required
+        } else {
+            Absent::Default(DeviceId(0))
+        };
+        let device = self.key(at, "device", &raw.device, absent_device, |d| {
+            let found = devices
+                .iter()
+                .position(|n| n.as_deref() == Some(d.as_str()))
+                .and_then(|i| u8::try_from(i).ok())
+                .map(DeviceId);
+            match found {
+                Some(id) => Ok(id),
+                // A device whose name failed may be the one meant: its error stands alone,
+                // and the signal, on no known device, is left out of the overlap checks.
+                None if devices.iter().any(Option::is_none) => Ok(UNRESOLVED_DEVICE),
+                None => Err(MapErrorKind::UnknownDevice {
+                    name: d.clone(),
+                    known: devices
+                        .iter()
+                        .enumerate()
+                        .filter(|&(i, n)| !devices[..i].contains(n))
+                        .filter_map(|(_, n)| n.as_ref().map(|n| format!("\"{n}\"")))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                }),
+            }
+        });
         let bit = self.key(at, "bit", &raw.bit, Absent::Default(None), |&n| {
             match (data_type, table) {
                 (Some(ty), _) if ty != DataType::Bool => {
@@ -493,9 +625,10 @@ impl<'a> Validator<'a> {
             Some(max_rate),
             Some(counter),
             Some(bit),
+            Some(device),
         ) = (
             name, table, address, data_type, scale, offset, word_order, access, max_rate, counter,
-            bit,
+            bit, device,
         )
         else {
             return None;
@@ -520,6 +653,7 @@ impl<'a> Validator<'a> {
                 max_rate,
                 counter,
                 bit,
+                device,
                 line: header,
             },
             lines,
@@ -567,23 +701,25 @@ impl<'a> Validator<'a> {
         raw: RawFile,
         required: &[Required<'_>],
     ) -> Result<IoMap, MapErrors> {
-        let device = self.device(raw.device);
+        let (devices, device_names) = self.devices(raw.device);
         let plant = self.plant(raw.plant);
         if raw.signal.is_empty() {
             let line = self.lines.last();
             self.push(line, "", "signal", MapErrorKind::NoSignals);
         }
         let mut signals: Vec<(Signal, KeyLines)> = Vec::with_capacity(raw.signal.len());
-        // Names seen (index into `signals`) and, per table, the spans taken: start -> (end,
-        // index). Spans within a table never overlap, so only the neighbours of a new span
-        // can overlap it: O(n log n) for the whole map.
+        // Names seen (index into `signals`) and, per device and table, the spans taken:
+        // start -> (end, index). Spans within a table never overlap, so only the neighbours
+        // of a new span can overlap it: O(n log n) for the whole map. Each device has its own
+        // address space: two devices may use the same addresses.
         let mut names: HashMap<String, usize> = HashMap::with_capacity(raw.signal.len());
-        let mut taken: [BTreeMap<u32, (u32, usize)>; 4] = Default::default();
-        // Bits of registers: (table, register, bit) -> index. Only the first bit signal of a
-        // register is in `taken`; the others share its span.
-        let mut bits: HashMap<(usize, u16, u8), usize> = HashMap::new();
+        let mut taken: Vec<[BTreeMap<u32, (u32, usize)>; 4]> =
+            vec![Default::default(); device_names.len().max(1)];
+        // Bits of registers: (device, table, register, bit) -> index. Only the first bit
+        // signal of a register is in `taken`; the others share its span.
+        let mut bits: HashMap<(usize, usize, u16, u8), usize> = HashMap::new();
         for (i, rs) in raw.signal.into_iter().enumerate() {
-            let Some((sig, lines)) = self.signal(i + 1, rs) else {
+            let Some((sig, lines)) = self.signal(i + 1, rs, &device_names) else {
                 continue;
             };
             let subject = signal_subject(&sig.name);
@@ -594,7 +730,10 @@ impl<'a> Validator<'a> {
                 continue;
             }
             let span = sig.span();
-            let table = &mut taken[sig.table.index()];
+            let Some(space) = taken.get_mut(sig.device.index()) else {
+                continue; // UNRESOLVED_DEVICE: the map has a device error already
+            };
+            let table = &mut space[sig.table.index()];
             let before = table.range(..span.end).next_back();
             let clash = before
                 .filter(|&(&start, &(end, _))| ranges_overlap(&(start..end), &span))
@@ -602,7 +741,7 @@ impl<'a> Validator<'a> {
             let other_bit = clash.and_then(|(_, idx)| signals[idx].0.bit);
             if let (Some(bit), Some(_)) = (sig.bit, other_bit) {
                 // Both are bits of the same register (a bit spans its one register).
-                let key = (sig.table.index(), sig.address, bit);
+                let key = (sig.device.index(), sig.table.index(), sig.address, bit);
                 if let Some(&idx) = bits.get(&key) {
                     let kind = MapErrorKind::SameBit {
                         other: signals[idx].0.name.clone(),
@@ -629,7 +768,8 @@ impl<'a> Validator<'a> {
             }
             table.insert(span.start, (span.end, signals.len()));
             if let Some(bit) = sig.bit {
-                bits.insert((sig.table.index(), sig.address, bit), signals.len());
+                let key = (sig.device.index(), sig.table.index(), sig.address, bit);
+                bits.insert(key, signals.len());
             }
             names.insert(sig.name.clone(), signals.len());
             signals.push((sig, lines));
@@ -637,8 +777,8 @@ impl<'a> Validator<'a> {
         if self.errors.is_empty() {
             self.required(&signals, &names, required);
         }
-        match (device, plant) {
-            (Some(device), Some(plant)) if self.errors.is_empty() => {
+        match (devices, plant) {
+            (Some(devices), Some(plant)) if self.errors.is_empty() => {
                 if signals.len() > usize::from(u16::MAX) {
                     let line = self.lines.last();
                     let kind = MapErrorKind::OutOfRange {
@@ -651,7 +791,7 @@ impl<'a> Validator<'a> {
                 }
                 Ok(IoMap {
                     file: self.file.to_string(),
-                    device,
+                    devices,
                     plant,
                     signals: signals.into_iter().map(|(s, _)| s).collect(),
                 })
