@@ -10,6 +10,9 @@
 //! - [`write_json`]: pretty JSON plus a newline, written with
 //!   [`runtime::fsio::write_atomic`] (the old file or the new one, never a mix).
 //!
+//! - [`single_device`]: the commands that talk to one device (`run`, `probe`) refuse a map
+//!   with several before any connection.
+//!
 //! Nothing here panics.
 
 use std::path::Path;
@@ -126,4 +129,16 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
     text.push('\n');
     runtime::fsio::write_atomic(path, text.as_bytes())?;
     Ok(())
+}
+
+/// Refuse a map with several devices for `command`, which talks to one device through one
+/// transport (the scan itself runs several: `runtime::scan::Scanner::run_devices`).
+pub fn single_device(map: &runtime::io_map::IoMap, command: &str) -> anyhow::Result<()> {
+    match map.devices().len() {
+        1 => Ok(()),
+        n => anyhow::bail!(
+            "{}: the map declares {n} devices; `ecoscan {command}` talks to one device (one transport) and does not run a map of several yet",
+            map.file()
+        ),
+    }
 }

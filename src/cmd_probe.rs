@@ -222,6 +222,7 @@ fn read_signal(transport: &mut ModbusTcp, signal: &Signal) -> Reading {
 /// Run `ecoscan probe`.
 pub fn run(args: ProbeArgs) -> anyhow::Result<()> {
     let mut map = IoMap::load(&args.map, &[]).map_err(|errors| anyhow!("{errors}"))?;
+    crate::cli_support::single_device(&map, "probe")?;
     if let Some(addr) = args.device {
         map.set_device_addr(addr);
     }

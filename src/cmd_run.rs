@@ -97,15 +97,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let stepping = args.clock == ClockArg::Lockstep;
     let mut map = runtime::io_map::IoMap::load(&args.map, required_signals(stepping))
         .map_err(|errors| anyhow::anyhow!("{errors}"))?;
-    // The scan exchanges with one device (its I/O image has one transport): refused before
-    // any connection, rather than every request sent to the first device.
-    if map.devices().len() > 1 {
-        bail!(
-            "{}: {}",
-            map.file(),
-            runtime::plan::PlanError::SeveralDevices(map.devices().len())
-        );
-    }
+    crate::cli_support::single_device(&map, "run")?;
     if let Some(addr) = args.device {
         map.set_device_addr(addr);
     }

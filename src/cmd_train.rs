@@ -62,6 +62,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         None => TrainConfig::default(),
     };
     let map = load_map(&args.map)?;
+    crate::cli_support::single_device(&map, "train")?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let retain_dir = args.out.join("retain");

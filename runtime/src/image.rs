@@ -28,7 +28,7 @@
 //! All buffers are allocated in [`Image::new`]; reading, decoding, encoding and writing
 //! allocate nothing and never panic.
 
-use crate::io_map::{Access, DataType, IoMap, Signal, SignalId, Table, WordOrder};
+use crate::io_map::{Access, DataType, DeviceId, IoMap, Signal, SignalId, Table, WordOrder};
 use crate::plan::{Plan, PlanError, Request};
 use crate::transport::{BitTable, FailureCounts, RegisterTable, Transport, TransportError};
 
@@ -153,13 +153,19 @@ impl ExchangeReport {
         self.failed == 0
     }
 
-    fn record(&mut self, result: &Result<(), TransportError>, failures: &mut FailureCounts) {
+    /// Record the result of the request at `index` of the plan's reads or writes.
+    fn record(
+        &mut self,
+        index: usize,
+        result: &Result<(), TransportError>,
+        failures: &mut FailureCounts,
+    ) {
         if let Err(e) = result {
             failures.record(e);
             self.failed = self.failed.saturating_add(1);
             if self.first_error.is_none() {
                 self.first_error = Some(*e);
-                self.first_failed = self.requests;
+                self.first_failed = u16::try_from(index).unwrap_or(u16::MAX);
             }
         }
         self.requests = self.requests.saturating_add(1);
@@ -343,13 +349,10 @@ pub struct Image {
 
 impl Image {
     /// The image of `map`, with its [`Plan`]; `on_demand` outputs are kept out of the cyclic
-    /// writes (see [`Image::write_on_demand`]). A map with several devices is refused
-    /// ([`PlanError::SeveralDevices`]): the image exchanges through one transport.
+    /// writes (see [`Image::write_on_demand`]). A map with several devices exchanges each
+    /// device's requests through that device's transport ([`Image::read_device`],
+    /// [`Image::write_device`]).
     pub fn new(map: &IoMap, on_demand: &[SignalId]) -> Result<Image, PlanError> {
-        // The image exchanges through one transport: every request must go to one device.
-        if map.devices().len() > 1 {
-            return Err(PlanError::SeveralDevices(map.devices().len()));
-        }
         let plan = Plan::new(map, on_demand)?;
         let initial = Tag {
             value: 0.0,
@@ -406,6 +409,22 @@ impl Image {
         ids.iter().all(|&id| self.quality(id).is_good())
     }
 
+    /// Mark every input of `device` [`Quality::CommLost`]: a device the scan has no
+    /// transport for, or gave up on.
+    pub fn lose_device(&mut self, device: DeviceId) {
+        for i in 0..self.plan.reads().len() {
+            let r = self.plan.reads()[i];
+            if r.device == device {
+                for k in r.member_range() {
+                    let id = self.plan_member(k);
+                    if let Some(t) = self.tags.get_mut(id) {
+                        t.quality = Quality::CommLost;
+                    }
+                }
+            }
+        }
+    }
+
     /// Mark the input `id` [`Quality::Bad`]: a reading a check above the image refused (an
     /// implausible counter, [`crate::process::CounterCheck`]). An unknown id does nothing.
     pub fn mark_bad(&mut self, id: SignalId) {
@@ -420,9 +439,21 @@ impl Image {
     }
 
     /// Poll the transport's reconnect, then make every read request of the plan and decode
-    /// the answers into the tags, stamped `now_ns`.
+    /// the answers into the tags, stamped `now_ns`: the map's first device (the only one of
+    /// a single-device map; see [`Image::read_device`]).
     pub fn read_inputs<T: Transport + ?Sized>(
         &mut self,
+        transport: &mut T,
+        now_ns: u64,
+    ) -> ExchangeReport {
+        self.read_device(DeviceId::FIRST, transport, now_ns)
+    }
+
+    /// As [`Image::read_inputs`], for the read requests of `device` only, through its
+    /// `transport`.
+    pub fn read_device<T: Transport + ?Sized>(
+        &mut self,
+        device: DeviceId,
         transport: &mut T,
         now_ns: u64,
     ) -> ExchangeReport {
@@ -430,6 +461,9 @@ impl Image {
         let mut report = ExchangeReport::default();
         for i in 0..self.plan.reads().len() {
             let r = self.plan.reads()[i];
+            if r.device != device {
+                continue;
+            }
             let buf = r.buf();
             let result = match r.table {
                 Table::Coil => transport.read_bits(BitTable::Coil, r.address, &mut self.bits[buf]),
@@ -447,7 +481,7 @@ impl Image {
                     &mut self.words[buf],
                 ),
             };
-            report.record(&result, &mut self.counters.failures);
+            report.record(i, &result, &mut self.counters.failures);
             match result {
                 Ok(()) => self.decode_request(&r, now_ns),
                 Err(e) => self.fail_request(&r, &e),
@@ -457,17 +491,32 @@ impl Image {
         report
     }
 
-    /// Make every cyclic write request of the plan from the output buffer.
+    /// Make every cyclic write request of the plan from the output buffer: the map's first
+    /// device (the only one of a single-device map; see [`Image::write_device`]).
     pub fn write_outputs<T: Transport + ?Sized>(
         &mut self,
+        transport: &mut T,
+        now_ns: u64,
+    ) -> ExchangeReport {
+        self.write_device(DeviceId::FIRST, transport, now_ns)
+    }
+
+    /// As [`Image::write_outputs`], for the cyclic writes of `device` only, through its
+    /// `transport`.
+    pub fn write_device<T: Transport + ?Sized>(
+        &mut self,
+        device: DeviceId,
         transport: &mut T,
         now_ns: u64,
     ) -> ExchangeReport {
         let mut report = ExchangeReport::default();
         for i in 0..self.plan.writes().len() {
             let r = self.plan.writes()[i];
+            if r.device != device {
+                continue;
+            }
             let result = self.send(transport, &r);
-            report.record(&result, &mut self.counters.failures);
+            report.record(i, &result, &mut self.counters.failures);
             self.after_write(&r, &result, now_ns);
         }
         self.count(&report);
@@ -494,7 +543,7 @@ impl Image {
         };
         let result = self.send(transport, &r);
         let mut report = ExchangeReport::default();
-        report.record(&result, &mut self.counters.failures);
+        report.record(0, &result, &mut self.counters.failures);
         self.count(&report);
         self.after_write(&r, &result, now_ns);
         result

@@ -12,7 +12,7 @@
 //!   and the plant's constants (`[plant]`, [`io_map::PlantConstants`]), validated with
 //!   file:line:key errors.
 //! - [`plan`]: the map's signals coalesced into the fewest requests per scan, within the
-//!   Modbus spec's quantity limits.
+//!   Modbus spec's quantity limits, per device (a map may declare several).
 //! - [`image`]: the I/O image, a tag (value, raw, quality, time) per signal, exchanged
 //!   through the plan.
 //! - [`process`]: the control program's process image, described once: every signal it
@@ -43,7 +43,7 @@
 //! ```text
 //! deadline (timing) -> [stepping clock: write `step`] -> read requests (plan, transport)
 //!   -> image: tags with quality -> process::Binding::decode -> ProcessInputs
-//!   -> [comm lost: ProcessInputs::distrust]
+//!   -> [comm lost (every device): ProcessInputs::distrust; one of several: its tags only]
 //!   -> control::ControlProgram: controller every K scans -> sequence -> interlocks
 //!   -> Commands -> typed outputs + heartbeat -> write requests -> device
 //!   (and: meters -> episode::EpisodeAccount -> episode records, RunReport)

@@ -66,12 +66,6 @@ pub enum PlanError {
     /// An on-demand id that is not in the map.
     #[error("on-demand signal #{0} is not in the map")]
     UnknownSignal(usize),
-    /// A map with several devices given to an exchange through one transport (the I/O
-    /// image): its requests would all go to one device.
-    #[error(
-        "the map declares {0} devices; this exchange goes through one transport, to one device"
-    )]
-    SeveralDevices(usize),
     /// An on-demand signal that the soft-PLC does not write.
     #[error("on-demand signal \"{0}\" is not an output (access = \"write\")")]
     NotAnOutput(String),

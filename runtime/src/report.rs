@@ -177,8 +177,25 @@ pub struct RunReport {
     pub safe_state: SafeState,
     /// Counters whose readings were refused as implausible (`max_rate`), with the first.
     pub counter_faults: Vec<CounterFault>,
+    /// Per device of the map (map order): its link over the run and its safe state.
+    pub devices: Vec<DeviceReport>,
     /// Real-time settings applied.
     pub realtime: RtReport,
+}
+
+/// One device's account of a run (a map with several devices has one each).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeviceReport {
+    /// The device's name in the map.
+    pub name: String,
+    /// Scans in which its link was lost (its inputs not good).
+    pub comm_lost_scans: u64,
+    /// Its failed requests.
+    pub failed_requests: u64,
+    /// Its transport's reconnects.
+    pub reconnects: u64,
+    /// Whether it confirmed the safe state written at the end.
+    pub safe_state: SafeState,
 }
 
 /// The device's plant clock diverged from the steps it confirmed by more than the bound.

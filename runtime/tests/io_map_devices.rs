@@ -5,7 +5,8 @@
 
 use runtime::image::Image;
 use runtime::io_map::{DEFAULT_DEVICE_NAME, IoMap, Table};
-use runtime::plan::{Plan, PlanError};
+use runtime::plan::Plan;
+use runtime::transport::MemoryBank;
 
 const TWO: &str = r#"[[device]]
 name = "module_1"
@@ -102,11 +103,16 @@ fn two_devices_each_with_its_own_addresses_and_requests() {
     );
     let writes: Vec<_> = plan.writes().iter().map(|r| (r.device, r.table)).collect();
     assert_eq!(writes, [(m2, Table::Coil)]);
-    // The I/O image exchanges through one transport: it refuses a map of several devices.
-    assert_eq!(
-        Image::new(&map, &[]).err(),
-        Some(PlanError::SeveralDevices(2))
-    );
+    // The I/O image reads each device through its own transport: module 2's bank answers
+    // only module 2's requests.
+    let mut image = Image::new(&map, &[]).expect("image");
+    let (mut bank_1, mut bank_2) = (MemoryBank::for_map(&map), MemoryBank::for_map(&map));
+    bank_1.holding_registers_mut()[0] = 11;
+    bank_2.holding_registers_mut()[0] = 22;
+    assert_eq!(image.read_device(m1, &mut bank_1, 1).requests, 1);
+    assert_eq!(image.read_device(m2, &mut bank_2, 1).requests, 2);
+    let value = |name: &str| image.value(map.signal(name).expect(name));
+    assert_eq!((value("a"), value("c")), (Some(11.0), Some(22.0)));
 }
 
 #[test]
@@ -131,7 +137,6 @@ fn a_single_device_is_the_default_of_every_signal() {
     let map = IoMap::parse("one.toml", &one, &[]).unwrap_or_else(|e| panic!("{e}\n{one}"));
     assert_eq!(map.devices().len(), 1);
     assert_eq!(map.device().name, DEFAULT_DEVICE_NAME);
-    assert!(Image::new(&map, &[]).is_ok());
     // The single device may name itself; a signal may name it.
     let named = one
         .replacen("[device]\n", "[device]\nname = \"plc\"\n", 1)

@@ -199,6 +199,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         IoMap::load(&args.map, required_signals(stepping)).map_err(|errors| anyhow!("{errors}"))
     };
     let map_realtime = load(false)?;
+    crate::cli_support::single_device(&map_realtime, "demo")?;
     let map_lockstep = load(true)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;

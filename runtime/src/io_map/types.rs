@@ -236,6 +236,17 @@ impl SignalId {
 pub struct DeviceId(pub(super) u8);
 
 impl DeviceId {
+    /// The first device of a map: the only one of a single-device map.
+    pub const FIRST: DeviceId = DeviceId(0);
+
+    /// The device at `index` of a map's devices, if it can be one ([`MAX_DEVICES`]).
+    pub fn from_index(index: usize) -> Option<DeviceId> {
+        u8::try_from(index)
+            .ok()
+            .filter(|_| index < MAX_DEVICES)
+            .map(DeviceId)
+    }
+
     /// The index into [`IoMap::devices`](super::IoMap::devices).
     pub const fn index(self) -> usize {
         self.0 as usize

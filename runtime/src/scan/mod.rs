@@ -32,6 +32,17 @@
 //! is reported to the controller as not good (no learning from it), and the cycle is counted
 //! in `comm_lost_cycles`.
 //!
+//! Several devices ([`Scanner::scan_devices`], [`Scanner::run_devices`]: one transport per
+//! device of the map): each device's requests go to its own transport, which reconnects on
+//! its own. A lost device marks only its own tags not good; every input is distrusted only
+//! when every device is lost. The per-actuator `*_input_not_good` interlocks then force off
+//! exactly the actuators whose interlock inputs are on a lost device, while the rest of the
+//! plant runs and is interlocked as usual. A scan with any device lost counts in
+//! `comm_lost_cycles`, and each device's lost scans, failed requests, reconnects and safe
+//! state are in [`RunReport::devices`]; the safe state goes to every device and is
+//! confirmed only when every device confirmed it. The events see the devices' links
+//! together (their transport counters summed).
+//!
 //! Events: with a [`crate::events::Monitor`] attached ([`Scanner::attach_monitor`]) each
 //! scan compares its link, failed requests, the device's watchdog and the interlocks' trips
 //! with the scan before and queues a `Copy` event on a change, and each counter's first
@@ -55,16 +66,16 @@ use crate::control::{Commands, ControlConfig, ControlProgram, Controller};
 use crate::episode::{EpisodeAccount, EpisodeRecord};
 use crate::events::{Monitor, Observation, Phase, RequestFailure};
 use crate::image::{Image, OutputError};
-use crate::io_map::{IoMap, SignalId};
+use crate::io_map::{DeviceId, IoMap, SignalId};
 use crate::plan::PlanError;
 use crate::process::{BindError, Binding, CounterCheck, NumberOutput};
 use crate::stats::CycleStats;
 use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
-use crate::transport::{Transport, TransportError};
+use crate::transport::{Transport, TransportError, combined};
 
 mod clock;
 pub use crate::report::{
-    ExecUs, LatenessUs, PlantClockFault, RunReport, SafeState, SafeStateError,
+    DeviceReport, ExecUs, LatenessUs, PlantClockFault, RunReport, SafeState, SafeStateError,
 };
 pub use clock::{
     ClockError, ClockMismatch, ClockVerdict, DeviceClock, PlantClockCheck, STATUS_LOCKSTEP_BIT,
@@ -218,7 +229,21 @@ pub struct Scanner<C> {
     plant_clock: PlantClockCheck,
     plant_clock_fault: Option<PlantClockFault>,
     steps_per_scan: u16,
+    /// The device of the step register.
+    step_device: DeviceId,
+    /// Per device (map order): its name and run counters; `lost` is this scan's link.
+    devices: Vec<DeviceState>,
     config: ScanConfig,
+}
+
+/// One device's link in the run.
+#[derive(Debug, Clone, PartialEq)]
+struct DeviceState {
+    name: String,
+    lost: bool,
+    comm_lost_scans: u64,
+    failed_requests: u64,
+    safe_state: SafeState,
 }
 
 impl<C: Controller> Scanner<C> {
@@ -282,6 +307,18 @@ impl<C: Controller> Scanner<C> {
             plant_clock: PlantClockCheck::new(config.plant_cycle_s),
             plant_clock_fault: None,
             steps_per_scan,
+            step_device: mapped_step.map_or(DeviceId::FIRST, |s| map[s.id()].device),
+            devices: map
+                .devices()
+                .iter()
+                .map(|d| DeviceState {
+                    name: d.name.clone(),
+                    lost: false,
+                    comm_lost_scans: 0,
+                    failed_requests: 0,
+                    safe_state: SafeState::NotWritten,
+                })
+                .collect(),
             config,
         })
     }
@@ -294,6 +331,23 @@ impl<C: Controller> Scanner<C> {
     /// heartbeat then stops and the device's watchdog acts; such scans are counted in
     /// [`RunReport::unwritten_scans`]. Binding the map rules this out.
     pub fn scan<T: Transport + ?Sized>(&mut self, transport: &mut T, woke_ns: u64) -> ScanOutcome {
+        self.scan_devices(&mut [transport], woke_ns)
+    }
+
+    /// [`Scanner::scan`] over a map's devices: `transports[i]` is the transport of the
+    /// map's device `i` (a device without one is lost: its inputs CommLost). Each device's
+    /// requests go to its own transport; a device whose link is lost marks only its own
+    /// inputs not good, so only the actuators whose inputs depend on it are interlocked off
+    /// (the per-actuator `*_input_not_good` interlocks) while the rest of the plant runs.
+    /// Every input is distrusted ([`crate::process::ProcessInputs::distrust`]) only when
+    /// every device is lost, as on a single device's loss. [`ScanOutcome::comm_lost`] is
+    /// true when any device is lost; each device's lost scans are in
+    /// [`RunReport::devices`].
+    pub fn scan_devices<T: Transport + ?Sized>(
+        &mut self,
+        transports: &mut [&mut T],
+        woke_ns: u64,
+    ) -> ScanOutcome {
         let now_s = self.plant_time_s();
         // The scan's first failed request, for the events.
         let mut failure: Option<RequestFailure> = None;
@@ -302,7 +356,13 @@ impl<C: Controller> Scanner<C> {
             match step.set(&mut self.image, f64::from(self.steps_per_scan)) {
                 Ok(_) => {
                     self.counters.requests += 1;
-                    match self.image.write_on_demand(transport, step.id(), woke_ns) {
+                    let result = match transports.get_mut(self.step_device.index()) {
+                        Some(t) => self.image.write_on_demand(&mut **t, step.id(), woke_ns),
+                        None => Err(TransportError::Disconnected {
+                            function: crate::transport::FunctionCode::WriteMultipleRegisters,
+                        }),
+                    };
+                    match result {
                         Ok(()) => self.confirmed_steps += 1,
                         Err(e) => {
                             self.counters.unconfirmed_steps += 1;
@@ -317,14 +377,27 @@ impl<C: Controller> Scanner<C> {
                 }
             }
         }
-        let read = self.image.read_inputs(transport, woke_ns);
-        self.counters.requests += u64::from(read.requests);
-        let comm_lost =
-            read.first_error.is_some_and(|e| e.is_comm_failure()) || !transport.is_connected();
-        if let Some(e) = read.first_error {
-            self.counters.last_error = Some(e);
+        for (d, state) in self.devices.iter_mut().enumerate() {
+            let Some(device) = DeviceId::from_index(d) else {
+                continue; // a validated map has at most MAX_DEVICES devices
+            };
+            let Some(transport) = transports.get_mut(d) else {
+                self.image.lose_device(device);
+                state.lost = true;
+                continue;
+            };
+            let read = self.image.read_device(device, &mut **transport, woke_ns);
+            self.counters.requests += u64::from(read.requests);
+            state.failed_requests += u64::from(read.failed);
+            state.lost =
+                read.first_error.is_some_and(|e| e.is_comm_failure()) || !transport.is_connected();
+            if let Some(e) = read.first_error {
+                self.counters.last_error = Some(e);
+            }
+            failure = failure.or(failed(Phase::Read, read.first_failed, read.first_error));
         }
-        failure = failure.or(failed(Phase::Read, read.first_failed, read.first_error));
+        let comm_lost = self.devices.iter().any(|d| d.lost);
+        let all_lost = self.devices.iter().all(|d| d.lost);
         let t_read = timing::now_ns();
         // 3. refuse implausible counters, decode, 4.–5. control program and interlocks.
         let (scan, monitor) = (self.counters.scans, &mut self.monitor);
@@ -334,7 +407,7 @@ impl<C: Controller> Scanner<C> {
             }
         });
         let mut inputs = self.binding.decode(&self.image);
-        if comm_lost {
+        if all_lost {
             inputs.distrust();
         }
         let inputs_good = inputs.all_good();
@@ -358,16 +431,25 @@ impl<C: Controller> Scanner<C> {
         let t_logic = timing::now_ns();
         // 6. encode and write the outputs and the heartbeat.
         if self.set_outputs(&commands).is_ok() {
-            let written = self.image.write_outputs(transport, woke_ns);
-            self.counters.requests += u64::from(written.requests);
-            if let Some(e) = written.first_error {
-                self.counters.last_error = Some(e);
+            for (d, transport) in transports.iter_mut().enumerate() {
+                let Some(device) = DeviceId::from_index(d).filter(|_| d < self.devices.len())
+                else {
+                    continue;
+                };
+                let written = self.image.write_device(device, &mut **transport, woke_ns);
+                self.counters.requests += u64::from(written.requests);
+                if let Some(state) = self.devices.get_mut(d) {
+                    state.failed_requests += u64::from(written.failed);
+                }
+                if let Some(e) = written.first_error {
+                    self.counters.last_error = Some(e);
+                }
+                failure = failure.or(failed(
+                    Phase::Write,
+                    written.first_failed,
+                    written.first_error,
+                ));
             }
-            failure = failure.or(failed(
-                Phase::Write,
-                written.first_failed,
-                written.first_error,
-            ));
         } else {
             self.counters.unwritten_scans += 1;
         }
@@ -379,16 +461,21 @@ impl<C: Controller> Scanner<C> {
         self.stats.exec.record(t_write.saturating_sub(woke_ns));
         self.counters.scans += 1;
         self.counters.comm_lost_cycles += u64::from(comm_lost);
+        for d in &mut self.devices {
+            d.comm_lost_scans += u64::from(d.lost);
+        }
         self.counters.good_scans += u64::from(inputs_good && !comm_lost);
         self.counters.failed_request_scans += u64::from(failure.is_some());
         if let Some(monitor) = &mut self.monitor {
+            // Several devices: the link events are of the devices together (summed counters).
+            let (counters, connect_failure) = combined(transports);
             monitor.observe(&Observation {
                 scan: self.counters.scans - 1,
                 plant_time_s: now_s,
                 comm_lost,
                 failure,
-                transport: transport.counters(),
-                connect_failure: transport.last_connect_failure(),
+                transport: counters,
+                connect_failure,
                 watchdog_tripped: inputs.watchdog_tripped.get(),
                 trips: self.program.trips(),
                 interlocks_active: self.program.interlocks_active(),
@@ -462,27 +549,68 @@ impl<C: Controller> Scanner<C> {
         transport: &mut T,
         now_ns: u64,
     ) -> Result<(), SafeStateError> {
-        self.command_safe_state(transport, now_ns);
+        self.write_safe_state_devices(&mut [transport], now_ns)
+    }
+
+    /// [`Scanner::write_safe_state`] to every device of the map through its transport
+    /// (`transports[i]` of device `i`): confirmed only when every device confirmed it; each
+    /// device's own outcome is in [`RunReport::devices`]. The first refusal is the error.
+    pub fn write_safe_state_devices<T: Transport + ?Sized>(
+        &mut self,
+        transports: &mut [&mut T],
+        now_ns: u64,
+    ) -> Result<(), SafeStateError> {
+        self.command_safe_state(transports, now_ns);
         match self.safe_state {
             SafeState::NotConfirmed(e) => Err(e),
             SafeState::Confirmed | SafeState::NotWritten => Ok(()),
         }
     }
 
-    /// [`Scanner::write_safe_state`], keeping the outcome only in `self.safe_state`.
-    fn command_safe_state<T: Transport + ?Sized>(&mut self, transport: &mut T, now_ns: u64) {
+    /// [`Scanner::write_safe_state_devices`], keeping the outcome only in `self.safe_state`
+    /// and each device's.
+    fn command_safe_state<T: Transport + ?Sized>(
+        &mut self,
+        transports: &mut [&mut T],
+        now_ns: u64,
+    ) {
         let mut request = None;
-        self.safe_state = match self.set_outputs(&Commands::OFF) {
-            Err(e) => SafeState::NotConfirmed(SafeStateError::Encode(e)),
-            Ok(()) => {
-                let written = self.image.write_outputs(transport, now_ns);
-                request = failed(Phase::Write, written.first_failed, written.first_error);
-                match written.first_error {
-                    Some(e) => SafeState::NotConfirmed(SafeStateError::Write(e)),
-                    None => SafeState::Confirmed,
+        match self.set_outputs(&Commands::OFF) {
+            Err(e) => {
+                for d in &mut self.devices {
+                    d.safe_state = SafeState::NotConfirmed(SafeStateError::Encode(e));
                 }
             }
-        };
+            Ok(()) => {
+                for (d, state) in self.devices.iter_mut().enumerate() {
+                    let (Some(device), Some(transport)) =
+                        (DeviceId::from_index(d), transports.get_mut(d))
+                    else {
+                        let function = crate::transport::FunctionCode::WriteMultipleCoils;
+                        let e = TransportError::Disconnected { function };
+                        state.safe_state = SafeState::NotConfirmed(SafeStateError::Write(e));
+                        continue;
+                    };
+                    let written = self.image.write_device(device, &mut **transport, now_ns);
+                    request = request.or(failed(
+                        Phase::Write,
+                        written.first_failed,
+                        written.first_error,
+                    ));
+                    state.safe_state = match written.first_error {
+                        Some(e) => SafeState::NotConfirmed(SafeStateError::Write(e)),
+                        None => SafeState::Confirmed,
+                    };
+                }
+            }
+        }
+        // The run's safe state: the first device's refusal, else confirmed by all.
+        self.safe_state = self
+            .devices
+            .iter()
+            .map(|d| d.safe_state)
+            .find(|s| !s.is_confirmed())
+            .unwrap_or(SafeState::Confirmed);
         if let Some(monitor) = &mut self.monitor {
             monitor.safe_state(self.safe_state, request);
         }
@@ -509,6 +637,16 @@ impl<C: Controller> Scanner<C> {
     pub fn run<T: Transport + ?Sized>(
         &mut self,
         transport: &mut T,
+        stop: &AtomicBool,
+    ) -> RunReport {
+        self.run_devices(&mut [transport], stop)
+    }
+
+    /// [`Scanner::run`] over the map's devices, `transports[i]` the transport of device `i`
+    /// ([`Scanner::scan_devices`]); the safe state goes to every device.
+    pub fn run_devices<T: Transport + ?Sized>(
+        &mut self,
+        transports: &mut [&mut T],
         stop: &AtomicBool,
     ) -> RunReport {
         let (rt, _keep_alive) = match self.config.clock {
@@ -547,14 +685,42 @@ impl<C: Controller> Scanner<C> {
                 }
                 None => timing::now_ns(),
             };
-            self.scan(transport, woke);
+            self.scan_devices(transports, woke);
         }
-        self.command_safe_state(transport, timing::now_ns());
-        self.report(transport, rt)
+        self.command_safe_state(transports, timing::now_ns());
+        self.report_devices(transports, rt)
     }
 
     /// The report so far.
     pub fn report<T: Transport + ?Sized>(&self, transport: &T, realtime: RtReport) -> RunReport {
+        let counters = transport.counters();
+        self.report_with(
+            counters,
+            transport.last_connect_failure(),
+            &[counters.reconnects],
+            realtime,
+        )
+    }
+
+    /// The report so far of a run over several devices (`transports[i]` of device `i`).
+    pub fn report_devices<T: Transport + ?Sized>(
+        &self,
+        transports: &[&mut T],
+        realtime: RtReport,
+    ) -> RunReport {
+        let (counters, connect_failure) = combined(transports);
+        let reconnects: Vec<u64> = transports.iter().map(|t| t.counters().reconnects).collect();
+        self.report_with(counters, connect_failure, &reconnects, realtime)
+    }
+
+    /// The report from the transports' summed counters and each device's reconnects.
+    fn report_with(
+        &self,
+        transport: crate::transport::TransportCounters,
+        last_connect_failure: Option<crate::transport::ConnectFailure>,
+        reconnects: &[u64],
+        realtime: RtReport,
+    ) -> RunReport {
         let scans = self.counters.scans.max(1) as f64;
         let l = self.stats.lateness.summary_us();
         let e = self.stats.exec.summary_us();
@@ -584,11 +750,11 @@ impl<C: Controller> Scanner<C> {
             write_us: self.stats.write.summary_us(),
             requests_per_cycle: self.counters.requests as f64 / scans,
             comm_lost_cycles: self.counters.comm_lost_cycles,
-            reconnects: transport.counters().reconnects,
+            reconnects: transport.reconnects,
             failed_requests: self.image.counters().failed_requests,
             failures: self.image.counters().failures,
-            connect_failures: transport.counters().connect_failures,
-            last_connect_failure: transport.last_connect_failure(),
+            connect_failures: transport.connect_failures,
+            last_connect_failure,
             good_scans: self.counters.good_scans,
             failed_request_scans: self.counters.failed_request_scans,
             events_dropped: self.monitor.as_ref().map_or(0, Monitor::dropped),
@@ -612,6 +778,18 @@ impl<C: Controller> Scanner<C> {
             episode_records: self.episode_log.clone(),
             safe_state: self.safe_state,
             counter_faults: self.counter_check.faults(),
+            devices: self
+                .devices
+                .iter()
+                .enumerate()
+                .map(|(i, d)| DeviceReport {
+                    name: d.name.clone(),
+                    comm_lost_scans: d.comm_lost_scans,
+                    failed_requests: d.failed_requests,
+                    reconnects: reconnects.get(i).copied().unwrap_or(0),
+                    safe_state: d.safe_state,
+                })
+                .collect(),
             realtime,
         }
     }

@@ -134,6 +134,34 @@ pub struct TransportCounters {
     pub connect_failures: u64,
 }
 
+impl TransportCounters {
+    /// The sum of two transports' counters (a run over several devices).
+    pub const fn plus(self, o: TransportCounters) -> TransportCounters {
+        TransportCounters {
+            requests: self.requests + o.requests,
+            timeouts: self.timeouts + o.timeouts,
+            exceptions: self.exceptions + o.exceptions,
+            io_errors: self.io_errors + o.io_errors,
+            disconnects: self.disconnects + o.disconnects,
+            reconnect_attempts: self.reconnect_attempts + o.reconnect_attempts,
+            reconnects: self.reconnects + o.reconnects,
+            connect_failures: self.connect_failures + o.connect_failures,
+        }
+    }
+}
+
+/// The counters of `transports` summed, and the first one's last connection failure among
+/// those that have one.
+pub fn combined<T: Transport + ?Sized>(
+    transports: &[&mut T],
+) -> (TransportCounters, Option<ConnectFailure>) {
+    transports
+        .iter()
+        .fold((TransportCounters::default(), None), |(sum, failure), t| {
+            (sum.plus(t.counters()), failure.or(t.last_connect_failure()))
+        })
+}
+
 /// Why a connection attempt failed. `Copy`, so a scan can hand it on without allocating.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum ConnectFailure {
