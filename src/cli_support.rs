@@ -10,8 +10,10 @@
 //! - [`write_json`]: pretty JSON plus a newline, written with
 //!   [`runtime::fsio::write_atomic`] (the old file or the new one, never a mix).
 //!
-//! - [`single_device`]: the commands that talk to one device (`run`, `probe`) refuse a map
+//! - [`single_device`]: the commands that talk to one device (`train`, `demo`) refuse a map
 //!   with several before any connection.
+//! - [`DeviceAddr`], [`set_device_addrs`]: `--device HOST:PORT` (a map of one device) or
+//!   `--device NAME=HOST:PORT` (any device of the map, by name; repeatable).
 //!
 //! Nothing here panics.
 
@@ -131,13 +133,69 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Refuse a map with several devices for `command`, which talks to one device through one
-/// transport (the scan itself runs several: `runtime::scan::Scanner::run_devices`).
+/// A `--device` argument: `HOST:PORT` (the map's only device) or `NAME=HOST:PORT`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeviceAddr {
+    /// The device's name in the map; None: the only device.
+    pub name: Option<String>,
+    /// Its address.
+    pub addr: std::net::SocketAddr,
+}
+
+impl std::str::FromStr for DeviceAddr {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (name, addr) = match s.split_once('=') {
+            Some((name, addr)) => (Some(name.trim().to_owned()), addr),
+            None => (None, s),
+        };
+        let addr = addr
+            .trim()
+            .parse()
+            .map_err(|e| format!("{addr:?}: {e} (expected HOST:PORT or NAME=HOST:PORT)"))?;
+        Ok(DeviceAddr { name, addr })
+    }
+}
+
+/// Apply `--device` arguments to `map`: a nameless one only to a map of one device, a
+/// named one to the device of that name (an unknown name is an error listing the names).
+pub fn set_device_addrs(
+    map: &mut runtime::io_map::IoMap,
+    addrs: &[DeviceAddr],
+) -> anyhow::Result<()> {
+    for a in addrs {
+        let device = match &a.name {
+            None if map.devices().len() == 1 => runtime::io_map::DeviceId::FIRST,
+            None => anyhow::bail!(
+                "--device {}: {} declares {} devices; name one: --device NAME={}",
+                a.addr,
+                map.file(),
+                map.devices().len(),
+                a.addr
+            ),
+            Some(name) => map.device_named(name).ok_or_else(|| {
+                let names: Vec<&str> = map.devices().iter().map(|d| d.name.as_str()).collect();
+                anyhow::anyhow!(
+                    "--device {name}={}: {} has no device {name:?} (its devices: {})",
+                    a.addr,
+                    map.file(),
+                    names.join(", ")
+                )
+            })?,
+        };
+        map.set_addr_of(device, a.addr);
+    }
+    Ok(())
+}
+
+/// Refuse a map with several devices for `command`, which starts its own simulator and
+/// talks to it as one device (`ecoscan run` and `ecoscan probe` take maps of several).
 pub fn single_device(map: &runtime::io_map::IoMap, command: &str) -> anyhow::Result<()> {
     match map.devices().len() {
         1 => Ok(()),
         n => anyhow::bail!(
-            "{}: the map declares {n} devices; `ecoscan {command}` talks to one device (one transport) and does not run a map of several yet",
+            "{}: the map declares {n} devices; `ecoscan {command}` drives the simulator it starts as one device: use a map of one device (run a map of several with `ecoscan run`)",
             map.file()
         ),
     }

@@ -18,7 +18,6 @@
 //! once after a reconnect. The exit status is non-zero when any signal is not Good, and the
 //! error names every such signal with the reason. `--watch` repeats until Ctrl-C.
 
-use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,13 +26,13 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, anyhow, bail};
 use clap::Args;
 use runtime::image::{Image, Quality, decode_registers};
-use runtime::io_map::{DataType, IoMap, Signal, Table};
+use runtime::io_map::{DataType, DeviceId, IoMap, Signal, Table};
 use runtime::timing;
 use runtime::transport::{
     BitTable, Link, ModbusTcp, RegisterTable, TcpConfig, Transport, TransportError,
 };
 
-use crate::cli_support::stop_on_shutdown_signal;
+use crate::cli_support::{DeviceAddr, set_device_addrs, stop_on_shutdown_signal};
 
 /// Arguments of `ecoscan probe`.
 #[derive(Debug, Args)]
@@ -41,9 +40,10 @@ pub struct ProbeArgs {
     /// The I/O map.
     #[arg(long, default_value = "io_map.toml")]
     map: PathBuf,
-    /// Override the map's [device] host and port.
+    /// Override a device's host and port: HOST:PORT for a map of one device, NAME=HOST:PORT
+    /// for the device of that name (repeatable).
     #[arg(long)]
-    device: Option<SocketAddr>,
+    device: Vec<DeviceAddr>,
     /// Bound of each exchange (ms); default: the map's [device] timeout_ms.
     #[arg(long)]
     timeout_ms: Option<u32>,
@@ -94,6 +94,7 @@ struct JsonSignal<'a> {
 #[derive(Debug, serde::Serialize)]
 struct JsonPass<'a> {
     file: &'a str,
+    device_name: &'a str,
     device: String,
     unit_id: u8,
     timeout_ms: u128,
@@ -222,18 +223,23 @@ fn read_signal(transport: &mut ModbusTcp, signal: &Signal) -> Reading {
 /// Run `ecoscan probe`.
 pub fn run(args: ProbeArgs) -> anyhow::Result<()> {
     let mut map = IoMap::load(&args.map, &[]).map_err(|errors| anyhow!("{errors}"))?;
-    crate::cli_support::single_device(&map, "probe")?;
-    if let Some(addr) = args.device {
-        map.set_device_addr(addr);
-    }
+    set_device_addrs(&mut map, &args.device)?;
     if args.timeout_ms == Some(0) {
         bail!("--timeout-ms must be at least 1");
     }
-    let mut tcp = TcpConfig::from_device(map.device());
-    if let Some(ms) = args.timeout_ms {
-        tcp.timeout = Duration::from_millis(u64::from(ms));
+    // Each device of the map on its own connection, probed in map order.
+    let mut devices = Vec::new();
+    for id in map.device_ids() {
+        let Some(device) = map.device_by_id(id) else {
+            continue;
+        };
+        let mut tcp = TcpConfig::from_device(device);
+        if let Some(ms) = args.timeout_ms {
+            tcp.timeout = Duration::from_millis(u64::from(ms));
+        }
+        let transport = ModbusTcp::new(tcp).context("cannot start the Modbus TCP client")?;
+        devices.push((id, tcp, transport));
     }
-    let mut transport = ModbusTcp::new(tcp).context("cannot start the Modbus TCP client")?;
     let stop = Arc::new(AtomicBool::new(false));
     if args.watch {
         // Ends `--watch` after the current pass.
@@ -242,7 +248,16 @@ pub fn run(args: ProbeArgs) -> anyhow::Result<()> {
     let mut image = Image::new(&map, &[]).map_err(|e| anyhow!("{}: {e}", map.file()))?;
     loop {
         let started = Instant::now();
-        let result = probe_once(&map, &mut transport, &mut image, &tcp, &args);
+        let mut errors = Vec::new();
+        for (device, tcp, transport) in &mut devices {
+            if let Err(e) = probe_once(&map, *device, transport, &mut image, tcp, &args) {
+                errors.push(format!("{e:#}"));
+            }
+        }
+        let result = match errors.len() {
+            0 => Ok(()),
+            _ => Err(anyhow!("{}", errors.join("\n"))),
+        };
         if !args.watch {
             return result;
         }
@@ -261,9 +276,11 @@ pub fn run(args: ProbeArgs) -> anyhow::Result<()> {
     }
 }
 
-/// One pass: print the table, return an error naming every signal that is not Good.
+/// One pass over `device`'s signals: print the table, return an error naming every signal
+/// that is not Good (and the device, when the map has several).
 fn probe_once(
     map: &IoMap,
+    device: DeviceId,
     transport: &mut ModbusTcp,
     image: &mut Image,
     tcp: &TcpConfig,
@@ -284,7 +301,15 @@ fn probe_once(
         ),
         Link::Up | Link::Reconnected => None,
     };
-    let mut order: Vec<&Signal> = map.signals().iter().collect();
+    let several = map.devices().len() > 1;
+    let (name, max_gap) = map
+        .device_by_id(device)
+        .map_or(("", 0), |d| (d.name.as_str(), d.max_gap));
+    let mut order: Vec<&Signal> = map
+        .signals()
+        .iter()
+        .filter(|s| s.device == device)
+        .collect();
     order.sort_by_key(|s| (s.table, s.address));
     let readings: Vec<(&Signal, Reading)> = order
         .iter()
@@ -341,12 +366,17 @@ fn probe_once(
         out.push_str("\x1b[2J\x1b[H");
     }
     out.push_str(&format!(
-        "{}: device {} unit {}, timeout {} ms, {} signals\n",
+        "{}: device {}{} unit {}, timeout {} ms, {} signals\n",
         map.file(),
+        if several {
+            format!("{name} ")
+        } else {
+            String::new()
+        },
         tcp.addr,
         tcp.unit_id,
         tcp.timeout.as_millis(),
-        map.len()
+        order.len()
     ));
     out.push_str(&line(&header));
     out.push('\n');
@@ -355,13 +385,17 @@ fn probe_once(
         out.push('\n');
     }
     // The scan's own coalesced input reads, once.
-    let plan_reads = image.plan().reads().len();
-    let report = image.read_inputs(transport, timing::now_ns());
+    let plan_reads = image
+        .plan()
+        .reads()
+        .iter()
+        .filter(|r| r.device == device)
+        .count();
+    let report = image.read_device(device, transport, timing::now_ns());
     let plan_error = report.first_error;
     match plan_error {
         None => out.push_str(&format!(
-            "scan plan: {plan_reads} coalesced read requests answered (max_gap {})\n",
-            map.device().max_gap
+            "scan plan: {plan_reads} coalesced read requests answered (max_gap {max_gap})\n"
         )),
         Some(e) => out.push_str(&format!(
             "scan plan: {} of {plan_reads} coalesced read requests failed: {e}\n",
@@ -374,6 +408,7 @@ fn probe_once(
     if args.json {
         let pass = JsonPass {
             file: map.file(),
+            device_name: name,
             device: tcp.addr.to_string(),
             unit_id: tcp.unit_id,
             timeout_ms: tcp.timeout.as_millis(),
@@ -423,9 +458,14 @@ fn probe_once(
             )
         })
         .collect();
+    let of_device = if several {
+        format!("device {name}: ")
+    } else {
+        String::new()
+    };
     if !failed.is_empty() {
         bail!(
-            "{} of {} signals cannot be read:\n  {}",
+            "{of_device}{} of {} signals cannot be read:\n  {}",
             failed.len(),
             readings.len(),
             failed.join("\n  ")
@@ -433,8 +473,8 @@ fn probe_once(
     }
     if let Some(e) = plan_error {
         bail!(
-            "every signal reads, but the scan's coalesced reads fail ({e}); if the device \
-             refuses reads of unmapped addresses, set [device] max_gap = 0 in {}",
+            "{of_device}every signal reads, but the scan's coalesced reads fail ({e}); if the \
+             device refuses reads of unmapped addresses, set [device] max_gap = 0 in {}",
             map.file()
         );
     }

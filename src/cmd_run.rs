@@ -1,6 +1,5 @@
 //! `ecoscan run`: the scan loop against the Modbus TCP device named by an io_map.toml.
 
-use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -11,12 +10,12 @@ use runtime::control::retained::RetainedLearner;
 use runtime::control::{ControlConfig, ControllerKind, PlantConstants, default_learner};
 use runtime::process::required_signals;
 use runtime::scan::{
-    Clock, DeviceClock, RunReport, ScanConfig, Scanner, check_clock, device_clock,
+    Clock, DeviceClock, RunReport, ScanConfig, Scanner, check_clock, clock_device, device_clock,
 };
 use runtime::timing::{RtConfig, WakeStrategy};
 use runtime::transport::{ModbusTcp, TcpConfig};
 
-use crate::cli_support::{stop_on_shutdown_signal, write_json};
+use crate::cli_support::{DeviceAddr, set_device_addrs, stop_on_shutdown_signal, write_json};
 use crate::run_events::{init_logging, run_with_events, status_line_wanted};
 
 /// The scan's clock on the command line.
@@ -38,9 +37,10 @@ pub struct RunArgs {
     /// The I/O map.
     #[arg(long, default_value = "io_map.toml")]
     map: PathBuf,
-    /// Override the map's [device] host and port (loopback for the simulator).
+    /// Override a device's host and port: HOST:PORT for a map of one device, NAME=HOST:PORT
+    /// for the device of that name (repeatable).
     #[arg(long)]
-    device: Option<SocketAddr>,
+    device: Vec<DeviceAddr>,
     /// Controller: paper-baseline, rule or learner.
     #[arg(long, default_value = "rule")]
     controller: ControllerKind,
@@ -97,10 +97,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let stepping = args.clock == ClockArg::Lockstep;
     let mut map = runtime::io_map::IoMap::load(&args.map, required_signals(stepping))
         .map_err(|errors| anyhow::anyhow!("{errors}"))?;
-    crate::cli_support::single_device(&map, "run")?;
-    if let Some(addr) = args.device {
-        map.set_device_addr(addr);
-    }
+    set_device_addrs(&mut map, &args.device)?;
     let clock = choose_clock(&map, args.clock, args.speed)?;
     let plant = *map.plant();
     if args.retain.is_some() && args.controller != ControllerKind::Learner {
@@ -135,25 +132,39 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         },
         ..ScanConfig::default()
     };
-    let mut transport = ModbusTcp::new(TcpConfig::from_device(map.device()))
+    // One transport per device, each with its own timeout and reconnect.
+    let mut transports = map
+        .devices()
+        .iter()
+        .map(|d| ModbusTcp::new(TcpConfig::from_device(d)))
+        .collect::<Result<Vec<_>, _>>()
         .context("cannot start the Modbus TCP client")?;
+    let mut transports: Vec<&mut ModbusTcp> = transports.iter_mut().collect();
     init_logging();
     let stop = Arc::new(AtomicBool::new(false));
     stop_on_shutdown_signal(Arc::clone(&stop));
+    let against: Vec<String> = map
+        .devices()
+        .iter()
+        .map(|d| match map.devices().len() {
+            1 => d.socket_addr().to_string(),
+            _ => format!("{} {}", d.name, d.socket_addr()),
+        })
+        .collect();
     eprintln!(
         "ecoscan run: {} against {} ({} clock, cycle {} ms)",
         args.controller,
-        map.device().socket_addr(),
+        against.join(", "),
         clock.name(),
         args.cycle_ms
     );
     let report = match &args.retain {
-        Some(file) => run_retained(&map, &plant, &args, file, &mut transport, config, &stop)?,
+        Some(file) => run_retained(&map, &plant, &args, file, &mut transports, config, &stop)?,
         None => {
             let controller = args.controller.build(&plant, args.seed)?;
             let mut scanner = Scanner::new(&map, controller, config)?;
             let status_line = status_line_wanted(args.quiet);
-            run_with_events(&mut scanner, &map, &mut transport, &stop, status_line)?
+            run_with_events(&mut scanner, &map, &mut transports, &stop, status_line)?
         }
     };
     for line in report.realtime.warnings() {
@@ -176,9 +187,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
 }
 
 /// The clock of the run: the one asked for, checked against what the device's status word
-/// says (read once, on a connection of its own), or the one the device runs (`auto`).
+/// says (read once, on a connection of its own to the device of `status`, or of `step`,
+/// with several devices), or the one the device runs (`auto`).
 fn choose_clock(map: &runtime::io_map::IoMap, arg: ClockArg, speed: f64) -> anyhow::Result<Clock> {
-    let mut probe = ModbusTcp::new(TcpConfig::from_device(map.device()))
+    let device = map
+        .device_by_id(clock_device(map))
+        .unwrap_or_else(|| map.device());
+    let mut probe = ModbusTcp::new(TcpConfig::from_device(device))
         .context("cannot start the Modbus TCP client")?;
     let device = device_clock(map, &mut probe, runtime::timing::now_ns())?;
     if let DeviceClock::Unknown { error, .. } = device {
@@ -212,7 +227,7 @@ fn run_retained(
     plant: &PlantConstants,
     args: &RunArgs,
     file: &Path,
-    transport: &mut ModbusTcp,
+    transports: &mut [&mut ModbusTcp],
     config: ScanConfig,
     stop: &AtomicBool,
 ) -> anyhow::Result<RunReport> {
@@ -228,7 +243,7 @@ fn run_retained(
     }
     let mut scanner = Scanner::new(map, retained, config)?;
     let status_line = status_line_wanted(args.quiet);
-    let report = run_with_events(&mut scanner, map, transport, stop, status_line)?;
+    let report = run_with_events(&mut scanner, map, transports, stop, status_line)?;
     let counts = scanner.controller_mut().finish()?;
     eprintln!(
         "retain: {} written ({} episodes learned; {} background saves, {} skipped)",
@@ -278,6 +293,31 @@ fn print_summary(r: &RunReport) {
         println!(
             "  steps not confirmed by the device {} (plant time counts only confirmed ones); device plant clock divergence max {:.3} s",
             r.unconfirmed_steps, r.plant_clock_max_divergence_s
+        );
+    }
+    if r.devices.len() > 1 {
+        for d in &r.devices {
+            println!(
+                "  device {}: good scans {} of {}, comm-lost scans {}, failed requests {}, reconnects {}, safe state {}",
+                d.name,
+                d.good_scans,
+                r.cycles,
+                d.comm_lost_scans,
+                d.failed_requests,
+                d.reconnects,
+                d.safe_state
+            );
+        }
+    }
+    if r.uncommanded_scans.total() > 0 {
+        let scans: Vec<String> = runtime::control::Actuator::ALL
+            .into_iter()
+            .filter(|&a| r.uncommanded_scans.get(a) > 0)
+            .map(|a| format!("{} {}", a.name(), r.uncommanded_scans.get(a)))
+            .collect();
+        println!(
+            "  scans with an actuator not commanded (its output device lost; its watchdog must hold it safe): {}",
+            scans.join(", ")
         );
     }
     if r.discrepancy_alarms.total() > 0 {

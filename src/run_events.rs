@@ -46,7 +46,7 @@ pub fn init_logging() {
 pub fn run_with_events<C: Controller, T: Transport + ?Sized>(
     scanner: &mut Scanner<C>,
     map: &IoMap,
-    transport: &mut T,
+    transports: &mut [&mut T],
     stop: &std::sync::atomic::AtomicBool,
     status_line: bool,
 ) -> anyhow::Result<RunReport> {
@@ -54,12 +54,13 @@ pub fn run_with_events<C: Controller, T: Transport + ?Sized>(
     let live = Arc::new(LiveStatus::default());
     let describer = Describer::new(map.clone(), scanner.image().plan().clone());
     let thread_live = Arc::clone(&live);
+    let names: Vec<String> = map.devices().iter().map(|d| d.name.clone()).collect();
     let log: JoinHandle<()> = std::thread::Builder::new()
         .name("event-log".to_owned())
-        .spawn(move || log_events(&receiver, &describer, &thread_live, status_line))
+        .spawn(move || log_events(&receiver, &describer, &thread_live, &names, status_line))
         .context("cannot start the event log thread")?;
     scanner.attach_monitor(Monitor::new(sender, live));
-    let report = scanner.run(transport, stop);
+    let report = scanner.run_devices(transports, stop);
     // Dropping the monitor closes the queue: the thread logs what is left and ends.
     drop(scanner.detach_monitor());
     if log.join().is_err() {
@@ -72,6 +73,7 @@ fn log_events(
     receiver: &events::EventReceiver,
     describer: &Describer,
     live: &LiveStatus,
+    names: &[String],
     status_line: bool,
 ) {
     let mut shown = false;
@@ -94,7 +96,7 @@ fn log_events(
             Received::Timeout => {
                 next_status = Instant::now() + STATUS_PERIOD;
                 if status_line {
-                    draw_status(&live.read());
+                    draw_status(&live.read(), names);
                     shown = true;
                 }
             }
@@ -106,15 +108,23 @@ fn log_events(
     }
 }
 
-/// One status line, e.g. `scan 1200 · 12.0 s plant · link up · interlocks active 1 · 1.234 kJ`.
-fn status_text(s: &Status) -> String {
+/// One status line, e.g. `scan 1200 · 12.0 s plant · link up · interlocks active 1 · 1.234 kJ`;
+/// with several devices each device's link by its name (`names`, map order), e.g.
+/// `links module_1 up, module_2 LOST`.
+fn status_text(s: &Status, names: &[String]) -> String {
+    let link = if names.len() > 1 {
+        let links: Vec<String> = names
+            .iter()
+            .zip(s.links)
+            .map(|(name, link)| format!("{name} {}", link.name()))
+            .collect();
+        format!("links {}", links.join(", "))
+    } else {
+        format!("link {}", s.link().name())
+    };
     let mut text = format!(
-        "scan {} · {:.1} s plant · link {} · interlocks active {} · {:.3} kJ",
-        s.scans,
-        s.plant_time_s,
-        s.link.name(),
-        s.interlocks_active,
-        s.energy_kj
+        "scan {} · {:.1} s plant · {link} · interlocks active {} · {:.3} kJ",
+        s.scans, s.plant_time_s, s.interlocks_active, s.energy_kj
     );
     if s.failed_scans > 0 {
         text.push_str(&format!(" · {} scans with failed requests", s.failed_scans));
@@ -125,10 +135,10 @@ fn status_text(s: &Status) -> String {
     text
 }
 
-fn draw_status(s: &Status) {
+fn draw_status(s: &Status, names: &[String]) {
     let mut err = std::io::stderr().lock();
     // Best effort: a status line that cannot be drawn is not worth stopping for.
-    let _ = write!(err, "\r\x1b[2K{}", status_text(s));
+    let _ = write!(err, "\r\x1b[2K{}", status_text(s, names));
     let _ = err.flush();
 }
 
@@ -142,21 +152,39 @@ fn clear_status() {
 mod tests {
     use super::*;
     use runtime::events::LinkState;
+    use runtime::io_map::MAX_DEVICES;
 
-    #[test]
-    fn the_status_line_names_what_matters() {
-        let s = Status {
+    fn status(links: &[LinkState]) -> Status {
+        let mut all = [LinkState::Unknown; MAX_DEVICES];
+        all[..links.len()].copy_from_slice(links);
+        Status {
             scans: 1200,
             plant_time_s: 12.0,
-            link: LinkState::Lost,
+            links: all,
+            devices: links.len(),
             interlocks_active: 2,
             energy_kj: 1.2346,
             failed_scans: 3,
             events_dropped: 0,
-        };
+        }
+    }
+
+    #[test]
+    fn the_status_line_names_what_matters() {
+        let s = status(&[LinkState::Lost]);
         assert_eq!(
-            status_text(&s),
+            status_text(&s, &["device".to_owned()]),
             "scan 1200 · 12.0 s plant · link LOST · interlocks active 2 · 1.235 kJ · 3 scans with failed requests"
+        );
+    }
+
+    #[test]
+    fn the_status_line_names_each_devices_link() {
+        let s = status(&[LinkState::Up, LinkState::Lost, LinkState::Up]);
+        let names = ["module_1", "module_2", "module_3"].map(str::to_owned);
+        assert_eq!(
+            status_text(&s, &names),
+            "scan 1200 · 12.0 s plant · links module_1 up, module_2 LOST, module_3 up · interlocks active 2 · 1.235 kJ · 3 scans with failed requests"
         );
     }
 }

@@ -6,7 +6,7 @@
 
 use serde::Serialize;
 
-use crate::control::{DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
+use crate::control::{ActuatorCounts, DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
 use crate::episode::{ActuatorEnergy, EpisodeRecord};
 use crate::image::OutputError;
 use crate::process::CounterFault;
@@ -153,6 +153,10 @@ pub struct RunReport {
     /// Discrepancy alarms per actuator: its running feedback disagreed with its command for
     /// the discrepancy time (0 for an actuator whose feedback is not mapped).
     pub discrepancy_alarms: DiscrepancyAlarms,
+    /// Per actuator: scans in which its command did not reach its device (the device of
+    /// its command output lost, or its write failed); meanwhile the device's own watchdog
+    /// must hold it safe.
+    pub uncommanded_scans: ActuatorCounts,
     /// Supply-station energy over the run (kJ): belt, vibration conveyor, vacuum pumps.
     pub energy_kj: f64,
     /// Energy per actuator over the run (kJ).
@@ -194,6 +198,9 @@ pub struct DeviceReport {
     pub failed_requests: u64,
     /// Its transport's reconnects.
     pub reconnects: u64,
+    /// Scans in which it answered every request (read, write and, on the device that
+    /// steps, the step).
+    pub good_scans: u64,
     /// Whether it confirmed the safe state written at the end.
     pub safe_state: SafeState,
 }

@@ -100,12 +100,20 @@ impl Disagreement {
     }
 }
 
-/// Discrepancy alarms raised per actuator (rising edges). Serialized as an object of
-/// actuator name to count, in [`Actuator::ALL`] order.
+/// A count per actuator. Serialized as an object of actuator name to count, in
+/// [`Actuator::ALL`] order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct DiscrepancyAlarms([u64; Actuator::COUNT]);
+pub struct ActuatorCounts([u64; Actuator::COUNT]);
 
-impl DiscrepancyAlarms {
+/// Discrepancy alarms raised per actuator (rising edges).
+pub type DiscrepancyAlarms = ActuatorCounts;
+
+impl ActuatorCounts {
+    /// Count one for `actuator`.
+    pub fn add(&mut self, actuator: Actuator) {
+        self.0[actuator.index()] += 1;
+    }
+
     /// The count of one actuator.
     pub fn get(&self, actuator: Actuator) -> u64 {
         self.0[actuator.index()]
@@ -117,7 +125,7 @@ impl DiscrepancyAlarms {
     }
 }
 
-impl Serialize for DiscrepancyAlarms {
+impl Serialize for ActuatorCounts {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeMap as _;
         let mut map = s.serialize_map(Some(Actuator::COUNT))?;
@@ -182,7 +190,7 @@ impl Discrepancies {
                     self.timers[i] = self.timers[i].saturating_add(1);
                     if self.timers[i] >= self.limit_scans && self.alarms[i].is_none() {
                         self.alarms[i] = Some(d);
-                        self.counts.0[i] += 1;
+                        self.counts.add(a);
                     }
                 }
             }

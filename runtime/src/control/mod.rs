@@ -47,7 +47,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::episode::RewardWeights;
 pub use crate::process::{ProcessInputs, Signal};
-pub use discrepancy::{Actuator, Disagreement, Discrepancies, DiscrepancyAlarms};
+pub use discrepancy::{Actuator, ActuatorCounts, Disagreement, Discrepancies, DiscrepancyAlarms};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
 pub use paper_baseline::{PaperBaseline, PaperBaselineConfig};
 pub use plant::{BeltConstants, PlantConstants, PumpConstants};

@@ -36,6 +36,16 @@ impl Describer {
         Describer { map, plan }
     }
 
+    /// A device's name for a message: `device module_2: ` when the map has several,
+    /// nothing when it has one.
+    pub fn device(&self, device: crate::io_map::DeviceId) -> String {
+        match self.map.device_by_id(device) {
+            Some(d) if self.map.devices().len() > 1 => format!("device {}: ", d.name),
+            Some(_) => String::new(),
+            None => format!("device #{}: ", device.index()),
+        }
+    }
+
     /// The request of a failure, e.g. `FC 4 ReadInputRegisters input_register 0..=42
     /// [buffer_1_level, ...]`.
     pub fn request(&self, failure: &RequestFailure) -> String {
@@ -56,8 +66,12 @@ impl Describer {
             .filter_map(|&id| self.map.get(id).map(|s| s.name.as_str()))
             .collect();
         let last = u32::from(r.address) + u32::from(r.quantity).max(1) - 1;
+        let device = match self.map.device_by_id(r.device) {
+            Some(d) if self.map.devices().len() > 1 => format!("device {} ", d.name),
+            _ => String::new(),
+        };
         format!(
-            "FC {} {} {} {}..={} [{}]",
+            "{device}FC {} {} {} {}..={} [{}]",
             r.function.code(),
             r.function.name(),
             r.table.name(),
@@ -111,17 +125,24 @@ impl Describer {
     pub fn describe(&self, event: &Event) -> (Severity, String) {
         let failed = |f: &RequestFailure| self.failed(f);
         match *event {
-            Event::Connected { scan } => (
+            Event::Connected { scan, device } => (
                 Severity::Info,
-                format!("link up: the device answers (scan {scan})"),
+                format!(
+                    "{}link up: the device answers (scan {scan})",
+                    self.device(device)
+                ),
             ),
             Event::LinkLost {
                 scan,
+                device,
                 plant_time_s,
                 request,
                 connect,
             } => {
-                let mut text = format!("link lost at scan {scan} ({plant_time_s:.2} s plant time)");
+                let mut text = format!(
+                    "{}link lost at scan {scan} ({plant_time_s:.2} s plant time)",
+                    self.device(device)
+                );
                 if let Some(c) = connect {
                     text.push_str(&format!(": {c}"));
                 }
@@ -132,28 +153,58 @@ impl Describer {
             }
             Event::ConnectAttempt {
                 scan,
+                device,
                 failure,
                 failures,
             } => match failure {
                 None => (
                     Severity::Info,
-                    format!("connect attempt at scan {scan}: connected"),
+                    format!(
+                        "{}connect attempt at scan {scan}: connected",
+                        self.device(device)
+                    ),
                 ),
                 Some(c) => (
                     Severity::Warning,
                     format!(
-                        "connect attempt at scan {scan} failed: {c} ({failures} failed so far)"
+                        "{}connect attempt at scan {scan} failed: {c} ({failures} failed so far)",
+                        self.device(device)
                     ),
                 ),
             },
             Event::LinkRestored {
                 scan,
+                device,
                 plant_time_s,
                 lost_scans,
             } => (
                 Severity::Info,
                 format!(
-                    "link restored at scan {scan} ({plant_time_s:.2} s plant time) after {lost_scans} lost scans"
+                    "{}link restored at scan {scan} ({plant_time_s:.2} s plant time) after {lost_scans} lost scans",
+                    self.device(device)
+                ),
+            ),
+            Event::ActuatorUncommanded {
+                scan,
+                actuator,
+                device,
+            } => (
+                Severity::Error,
+                format!(
+                    "{}{} is not commanded from scan {scan} on: the device of its command output does not take writes; the scan cannot bring it to its safe state — the device's watchdog must act",
+                    self.device(device),
+                    actuator.name()
+                ),
+            ),
+            Event::ActuatorCommanded {
+                scan,
+                actuator,
+                uncommanded_scans,
+            } => (
+                Severity::Info,
+                format!(
+                    "{} commanded again at scan {scan}, after {uncommanded_scans} scans without its command",
+                    actuator.name()
                 ),
             ),
             Event::RequestsFailing { scan, request } => (

@@ -32,12 +32,13 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError
 use std::time::Duration;
 
 use crate::control::{Actuator, Disagreement, InterlockId};
+use crate::io_map::{DeviceId, MAX_DEVICES};
 use crate::process::CounterImplausible;
 use crate::report::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportError};
 
 pub use describe::{Describer, Severity};
-pub use monitor::{Monitor, Observation};
+pub use monitor::{DeviceLink, Monitor, Observation};
 pub use verdict::RunProblem;
 
 /// Which exchange of a scan a failed request belongs to.
@@ -70,11 +71,15 @@ pub enum Event {
     Connected {
         /// Scan index.
         scan: u64,
+        /// The device (of the map).
+        device: DeviceId,
     },
     /// A scan lost communication after one that had it (or the first scan never had it).
     LinkLost {
         /// Scan index.
         scan: u64,
+        /// The device (of the map).
+        device: DeviceId,
         /// Plant time (s).
         plant_time_s: f64,
         /// The scan's first failed request.
@@ -86,6 +91,8 @@ pub enum Event {
     ConnectAttempt {
         /// Scan index.
         scan: u64,
+        /// The device (of the map).
+        device: DeviceId,
         /// None: connected; otherwise why it failed.
         failure: Option<ConnectFailure>,
         /// Failed connection attempts so far.
@@ -95,6 +102,8 @@ pub enum Event {
     LinkRestored {
         /// Scan index.
         scan: u64,
+        /// The device (of the map).
+        device: DeviceId,
         /// Plant time (s).
         plant_time_s: f64,
         /// Scans lost in between.
@@ -162,6 +171,26 @@ pub enum Event {
         scan: u64,
         /// The refused reading.
         fault: CounterImplausible,
+    },
+    /// An actuator's command output sits on a device whose link was just lost (or whose
+    /// write failed) while the scan still runs: the actuator is not commanded until that
+    /// device answers again; what it does meanwhile is up to the device's own watchdog.
+    ActuatorUncommanded {
+        /// Scan index.
+        scan: u64,
+        /// The actuator.
+        actuator: Actuator,
+        /// The device of its command output.
+        device: DeviceId,
+    },
+    /// The actuator's command reaches its device again.
+    ActuatorCommanded {
+        /// Scan index.
+        scan: u64,
+        /// The actuator.
+        actuator: Actuator,
+        /// Scans it was not commanded.
+        uncommanded_scans: u64,
     },
     /// The safe state written when the loop ended.
     SafeState {
@@ -274,7 +303,8 @@ pub struct LiveStatus {
     scans: AtomicU64,
     plant_time_bits: AtomicU64,
     energy_kj_bits: AtomicU64,
-    link: AtomicU8,
+    links: [AtomicU8; MAX_DEVICES],
+    devices: AtomicU8,
     interlocks_active: AtomicU32,
     failed_scans: AtomicU64,
     dropped: AtomicU64,
@@ -287,8 +317,10 @@ pub struct Status {
     pub scans: u64,
     /// Plant time of the last scan (s).
     pub plant_time_s: f64,
-    /// The link.
-    pub link: LinkState,
+    /// Each device's link (map order; the first [`Status::devices`] are used).
+    pub links: [LinkState; MAX_DEVICES],
+    /// The map's devices.
+    pub devices: usize,
     /// Interlocks forcing an actuator off in the last scan.
     pub interlocks_active: u32,
     /// Supply-station energy so far (kJ).
@@ -299,13 +331,31 @@ pub struct Status {
     pub events_dropped: u64,
 }
 
+impl Status {
+    /// The devices' links taken together: lost when any is lost, connecting while any has
+    /// not answered yet, up when all are.
+    pub fn link(&self) -> LinkState {
+        let used = &self.links[..self.devices.min(MAX_DEVICES)];
+        if used.contains(&LinkState::Lost) {
+            LinkState::Lost
+        } else if used.is_empty() || used.contains(&LinkState::Unknown) {
+            LinkState::Unknown
+        } else {
+            LinkState::Up
+        }
+    }
+}
+
 impl LiveStatus {
     /// Read it (each field atomically; the fields of one reading may be a scan apart).
     pub fn read(&self) -> Status {
         Status {
             scans: self.scans.load(Ordering::Relaxed),
             plant_time_s: f64::from_bits(self.plant_time_bits.load(Ordering::Relaxed)),
-            link: LinkState::from_code(self.link.load(Ordering::Relaxed)),
+            links: core::array::from_fn(|i| {
+                LinkState::from_code(self.links[i].load(Ordering::Relaxed))
+            }),
+            devices: usize::from(self.devices.load(Ordering::Relaxed)),
             interlocks_active: self.interlocks_active.load(Ordering::Relaxed),
             energy_kj: f64::from_bits(self.energy_kj_bits.load(Ordering::Relaxed)),
             failed_scans: self.failed_scans.load(Ordering::Relaxed),
@@ -317,7 +367,12 @@ impl LiveStatus {
         self.scans.store(s.scans, Ordering::Relaxed);
         self.plant_time_bits
             .store(s.plant_time_s.to_bits(), Ordering::Relaxed);
-        self.link.store(s.link.code(), Ordering::Relaxed);
+        for (cell, link) in self.links.iter().zip(s.links) {
+            cell.store(link.code(), Ordering::Relaxed);
+        }
+        // At most MAX_DEVICES (32) devices: fits a u8.
+        self.devices
+            .store(s.devices.min(MAX_DEVICES) as u8, Ordering::Relaxed);
         self.interlocks_active
             .store(s.interlocks_active, Ordering::Relaxed);
         self.energy_kj_bits

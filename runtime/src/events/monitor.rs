@@ -5,11 +5,25 @@
 use std::sync::Arc;
 
 use crate::control::{Actuator, Discrepancies, DiscrepancyAlarms, InterlockId, InterlockTrips};
+use crate::io_map::{DeviceId, MAX_DEVICES};
 use crate::process::CounterImplausible;
 use crate::report::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportCounters};
 
 use super::{Event, EventSender, LinkState, LiveStatus, RequestFailure, Status};
+
+/// One device's link as one scan saw it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DeviceLink {
+    /// Its read failed for lack of communication.
+    pub lost: bool,
+    /// Its first failed request of the scan.
+    pub failure: Option<RequestFailure>,
+    /// Its transport's counters after the scan.
+    pub transport: TransportCounters,
+    /// Its transport's last connection failure.
+    pub connect_failure: Option<ConnectFailure>,
+}
 
 /// What one scan saw, as the monitor needs it.
 #[derive(Debug, Clone, Copy)]
@@ -18,14 +32,13 @@ pub struct Observation<'a> {
     pub scan: u64,
     /// Its plant time (s).
     pub plant_time_s: f64,
-    /// The read failed for lack of communication.
-    pub comm_lost: bool,
-    /// The scan's first failed request.
+    /// Each device's link (map order; at most [`MAX_DEVICES`] are watched).
+    pub devices: &'a [DeviceLink],
+    /// The scan's first failed request (any device).
     pub failure: Option<RequestFailure>,
-    /// The transport's counters after the scan.
-    pub transport: TransportCounters,
-    /// The transport's last connection failure.
-    pub connect_failure: Option<ConnectFailure>,
+    /// Per actuator: the device of its command output when that device was lost or its
+    /// write failed this scan (the actuator was not commanded).
+    pub uncommanded: [Option<DeviceId>; Actuator::COUNT],
     /// The device's watchdog bit, if good.
     pub watchdog_tripped: Option<bool>,
     /// The interlocks' trip counters.
@@ -38,19 +51,26 @@ pub struct Observation<'a> {
     pub energy_kj: f64,
 }
 
+/// One device's link as the monitor follows it.
+#[derive(Debug, Clone, Copy)]
+struct LinkWatch {
+    link: LinkState,
+    lost_scans: u64,
+    connect_attempts: u64,
+    connect_failures: u64,
+}
+
 /// The scan's event monitor. See the module documentation.
 #[derive(Debug)]
 pub struct Monitor {
     sender: EventSender,
     live: Arc<LiveStatus>,
-    link: LinkState,
-    lost_scans: u64,
+    links: [LinkWatch; MAX_DEVICES],
     failing_scans: u64,
     failing: bool,
     failed_scans: u64,
     watchdog_tripped: bool,
-    connect_attempts: u64,
-    connect_failures: u64,
+    uncommanded_scans: [u64; Actuator::COUNT],
     tripped: [bool; InterlockId::COUNT],
     discrepancy_alarms: DiscrepancyAlarms,
 }
@@ -61,14 +81,17 @@ impl Monitor {
         Monitor {
             sender,
             live,
-            link: LinkState::Unknown,
-            lost_scans: 0,
+            links: [LinkWatch {
+                link: LinkState::Unknown,
+                lost_scans: 0,
+                connect_attempts: 0,
+                connect_failures: 0,
+            }; MAX_DEVICES],
             failing_scans: 0,
             failing: false,
             failed_scans: 0,
             watchdog_tripped: false,
-            connect_attempts: 0,
-            connect_failures: 0,
+            uncommanded_scans: [0; Actuator::COUNT],
             tripped: [false; InterlockId::COUNT],
             discrepancy_alarms: DiscrepancyAlarms::default(),
         }
@@ -82,51 +105,17 @@ impl Monitor {
     /// Compare the scan `o` with the one before; queue an event for every change.
     pub fn observe(&mut self, o: &Observation<'_>) {
         let scan = o.scan;
-        // Connection attempts: the first connect is not counted as a reconnect attempt, so
-        // a device that never answered shows only in `connect_failures`.
-        let attempts = o.transport.reconnect_attempts;
-        let failures = o.transport.connect_failures;
-        if attempts > self.connect_attempts || failures > self.connect_failures {
-            let failed = failures > self.connect_failures;
-            self.sender.send(Event::ConnectAttempt {
-                scan,
-                failure: if failed { o.connect_failure } else { None },
-                failures,
-            });
+        for (d, (watch, link)) in self.links.iter_mut().zip(o.devices).enumerate() {
+            let Some(device) = DeviceId::from_index(d) else {
+                break;
+            };
+            watch.observe(&mut self.sender, scan, o.plant_time_s, device, link);
         }
-        self.connect_attempts = attempts;
-        self.connect_failures = failures;
-        // The link.
-        match (o.comm_lost, self.link) {
-            (true, LinkState::Unknown | LinkState::Up) => {
-                self.sender.send(Event::LinkLost {
-                    scan,
-                    plant_time_s: o.plant_time_s,
-                    request: o.failure,
-                    connect: o.connect_failure.filter(|_| failures > 0),
-                });
-                self.link = LinkState::Lost;
-                self.lost_scans = 1;
-            }
-            (true, LinkState::Lost) => self.lost_scans += 1,
-            (false, LinkState::Lost) => {
-                self.sender.send(Event::LinkRestored {
-                    scan,
-                    plant_time_s: o.plant_time_s,
-                    lost_scans: self.lost_scans,
-                });
-                self.link = LinkState::Up;
-            }
-            (false, LinkState::Unknown) => {
-                self.sender.send(Event::Connected { scan });
-                self.link = LinkState::Up;
-            }
-            (false, LinkState::Up) => {}
-        }
+        let comm_lost = o.devices.iter().any(|d| d.lost);
         // Requests the device refused while the link is up.
         self.failed_scans += u64::from(o.failure.is_some());
         match (o.failure, self.failing) {
-            (Some(request), false) if !o.comm_lost => {
+            (Some(request), false) if !comm_lost => {
                 self.sender.send(Event::RequestsFailing { scan, request });
                 self.failing = true;
                 self.failing_scans = 1;
@@ -180,10 +169,39 @@ impl Monitor {
             }
         }
         self.discrepancy_alarms = alarms;
+        // Actuators whose command output sits on a lost device.
+        for ((count, device), a) in self
+            .uncommanded_scans
+            .iter_mut()
+            .zip(o.uncommanded)
+            .zip(Actuator::ALL)
+        {
+            match (device, *count) {
+                (Some(device), 0) => {
+                    self.sender.send(Event::ActuatorUncommanded {
+                        scan,
+                        actuator: a,
+                        device,
+                    });
+                    *count = 1;
+                }
+                (Some(_), _) => *count += 1,
+                (None, 0) => {}
+                (None, n) => {
+                    self.sender.send(Event::ActuatorCommanded {
+                        scan,
+                        actuator: a,
+                        uncommanded_scans: n,
+                    });
+                    *count = 0;
+                }
+            }
+        }
         self.live.store(&Status {
             scans: scan + 1,
             plant_time_s: o.plant_time_s,
-            link: self.link,
+            links: core::array::from_fn(|i| self.links[i].link),
+            devices: o.devices.len(),
             interlocks_active: o.interlocks_active,
             energy_kj: o.energy_kj,
             failed_scans: self.failed_scans,
@@ -204,5 +222,61 @@ impl Monitor {
     /// Queue the device's plant clock diverging (`fatal`: past the bound).
     pub fn plant_clock_diverged(&mut self, fault: PlantClockFault, fatal: bool) {
         self.sender.send(Event::PlantClockDiverged { fault, fatal });
+    }
+}
+
+impl LinkWatch {
+    /// Compare one device's link in this scan with the scan before; queue the changes.
+    fn observe(
+        &mut self,
+        sender: &mut EventSender,
+        scan: u64,
+        plant_time_s: f64,
+        device: DeviceId,
+        o: &DeviceLink,
+    ) {
+        // Connection attempts: the first connect is not counted as a reconnect attempt, so
+        // a device that never answered shows only in `connect_failures`.
+        let attempts = o.transport.reconnect_attempts;
+        let failures = o.transport.connect_failures;
+        if attempts > self.connect_attempts || failures > self.connect_failures {
+            let failed = failures > self.connect_failures;
+            sender.send(Event::ConnectAttempt {
+                scan,
+                device,
+                failure: if failed { o.connect_failure } else { None },
+                failures,
+            });
+        }
+        self.connect_attempts = attempts;
+        self.connect_failures = failures;
+        match (o.lost, self.link) {
+            (true, LinkState::Unknown | LinkState::Up) => {
+                sender.send(Event::LinkLost {
+                    scan,
+                    device,
+                    plant_time_s,
+                    request: o.failure,
+                    connect: o.connect_failure.filter(|_| failures > 0),
+                });
+                self.link = LinkState::Lost;
+                self.lost_scans = 1;
+            }
+            (true, LinkState::Lost) => self.lost_scans += 1,
+            (false, LinkState::Lost) => {
+                sender.send(Event::LinkRestored {
+                    scan,
+                    device,
+                    plant_time_s,
+                    lost_scans: self.lost_scans,
+                });
+                self.link = LinkState::Up;
+            }
+            (false, LinkState::Unknown) => {
+                sender.send(Event::Connected { scan, device });
+                self.link = LinkState::Up;
+            }
+            (false, LinkState::Up) => {}
+        }
     }
 }

@@ -2,16 +2,34 @@
 //! which a request failed on every scan, one in which an actuator did not obey its command
 //! (a discrepancy alarm: the plant was not under control), one that ended because the
 //! device's plant clock diverged from the steps it confirmed, or one whose final safe state
-//! the device did not confirm has not done its job, whatever else it counted. `ecoscan run`
-//! exits non-zero with these, each saying which. Nothing here panics.
+//! the device did not confirm has not done its job, whatever else it counted. With several
+//! devices, each device is judged too: one that never answered a whole scan, or one that
+//! did not confirm the safe state, fails the run by its name. `ecoscan run` exits non-zero
+//! with these, each saying which. Nothing here panics.
 
 use crate::control::{Actuator, DiscrepancyAlarms};
 use crate::report::{PlantClockFault, RunReport, SafeState};
 use crate::transport::{ConnectFailure, FailureCounts};
 
 /// Why a run failed.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum RunProblem {
+    /// A device of several never answered every request of a scan.
+    DeviceNoGoodScan {
+        /// The device's name in the map.
+        device: String,
+        /// Scans done.
+        scans: u64,
+        /// Of which it was lost.
+        comm_lost: u64,
+    },
+    /// A device of several did not confirm the final safe state.
+    DeviceSafeStateNotConfirmed {
+        /// The device's name in the map.
+        device: String,
+        /// What it answered.
+        state: SafeState,
+    },
     /// No scan had communication and every input good.
     NoGoodScan {
         /// Scans done.
@@ -39,6 +57,19 @@ pub enum RunProblem {
 impl core::fmt::Display for RunProblem {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
+            RunProblem::DeviceNoGoodScan {
+                device,
+                scans,
+                comm_lost,
+            } => write!(
+                f,
+                "device {device}: no scan was good (0 of {scans}; {comm_lost} lost communication)"
+            ),
+            RunProblem::DeviceSafeStateNotConfirmed { device, state } => write!(
+                f,
+                "device {device}: safe state NOT confirmed — the device's watchdog must act ({})",
+                why_not_confirmed(state)
+            ),
             RunProblem::NoGoodScan {
                 scans,
                 comm_lost,
@@ -65,17 +96,20 @@ impl core::fmt::Display for RunProblem {
                 }
                 f.write_str(")")
             }
-            RunProblem::SafeStateNotConfirmed(state) => {
-                let why = match state {
-                    SafeState::NotConfirmed(e) => e.to_string(),
-                    SafeState::NotWritten | SafeState::Confirmed => "never written".to_owned(),
-                };
-                write!(
-                    f,
-                    "safe state NOT confirmed — the device's watchdog must act ({why})"
-                )
-            }
+            RunProblem::SafeStateNotConfirmed(state) => write!(
+                f,
+                "safe state NOT confirmed — the device's watchdog must act ({})",
+                why_not_confirmed(state)
+            ),
         }
+    }
+}
+
+/// Why a safe state is not confirmed, in words.
+fn why_not_confirmed(state: &SafeState) -> String {
+    match state {
+        SafeState::NotConfirmed(e) => e.to_string(),
+        SafeState::NotWritten | SafeState::Confirmed => "never written".to_owned(),
     }
 }
 
@@ -102,7 +136,23 @@ impl RunReport {
         if self.discrepancy_alarms.total() > 0 {
             problems.push(RunProblem::ActuatorsDidNotObey(self.discrepancy_alarms));
         }
-        if !self.safe_state.is_confirmed() {
+        if self.devices.len() > 1 {
+            for d in &self.devices {
+                if d.good_scans == 0 {
+                    problems.push(RunProblem::DeviceNoGoodScan {
+                        device: d.name.clone(),
+                        scans: self.cycles,
+                        comm_lost: d.comm_lost_scans,
+                    });
+                }
+                if !d.safe_state.is_confirmed() {
+                    problems.push(RunProblem::DeviceSafeStateNotConfirmed {
+                        device: d.name.clone(),
+                        state: d.safe_state,
+                    });
+                }
+            }
+        } else if !self.safe_state.is_confirmed() {
             problems.push(RunProblem::SafeStateNotConfirmed(self.safe_state));
         }
         problems

@@ -241,7 +241,13 @@ impl IoMap {
     /// Replace the first device's address (e.g. from `--device HOST:PORT`, for a map with
     /// one device), keeping the rest.
     pub fn set_device_addr(&mut self, addr: SocketAddr) {
-        if let Some(device) = self.devices.first_mut() {
+        self.set_addr_of(DeviceId::FIRST, addr);
+    }
+
+    /// Replace the address of `device` (e.g. from `--device NAME=HOST:PORT`); an id not of
+    /// this map does nothing.
+    pub fn set_addr_of(&mut self, device: DeviceId, addr: SocketAddr) {
+        if let Some(device) = self.devices.get_mut(device.index()) {
             device.host = addr.ip();
             device.port = addr.port();
         }

@@ -17,7 +17,7 @@
 
 use super::Clock;
 use crate::image::Image;
-use crate::io_map::{IoMap, SignalId};
+use crate::io_map::{DeviceId, IoMap, SignalId};
 use crate::process::{BindError, Binding, Signal};
 use crate::report::PlantClockFault;
 use crate::transport::{Transport, TransportError};
@@ -57,7 +57,21 @@ pub const STATUS_LOCKSTEP_BIT: u32 = 1;
 /// The io_map name of the device's status word.
 const STATUS: &str = "status";
 
-/// Read the map's inputs once and say which clock the device runs, from bit
+/// The device whose clock [`device_clock`] asks: the one of the map's `status` signal,
+/// else of its `step` signal, else the first.
+pub fn clock_device(map: &IoMap) -> DeviceId {
+    let step = || {
+        Binding::bind(map, false)
+            .ok()
+            .and_then(|b| b.outputs().step.map(|s| s.id()))
+    };
+    map.signal(STATUS)
+        .or_else(step)
+        .map_or(DeviceId::FIRST, |id| map[id].device)
+}
+
+/// Read the inputs of the device of the map's `status` signal once (through `transport`,
+/// that device's: [`clock_device`]) and say which clock the device runs, from bit
 /// [`STATUS_LOCKSTEP_BIT`] of its `status` signal; nothing is written.
 pub fn device_clock<T: Transport + ?Sized>(
     map: &IoMap,
@@ -73,7 +87,7 @@ pub fn device_clock<T: Transport + ?Sized>(
     let Some(status) = map.signal(STATUS) else {
         return Ok(DeviceClock::Own);
     };
-    let read = image.read_inputs(transport, now_ns);
+    let read = image.read_device(map[status].device, transport, now_ns);
     Ok(match image.tag(status) {
         Some(tag) if tag.quality.is_good() => {
             if tag.raw & (1 << STATUS_LOCKSTEP_BIT) != 0 {

@@ -62,9 +62,11 @@ use core::time::Duration;
 
 use serde::Serialize;
 
-use crate::control::{Commands, ControlConfig, ControlProgram, Controller};
+use crate::control::{
+    Actuator, ActuatorCounts, Commands, ControlConfig, ControlProgram, Controller,
+};
 use crate::episode::{EpisodeAccount, EpisodeRecord};
-use crate::events::{Monitor, Observation, Phase, RequestFailure};
+use crate::events::{DeviceLink, Monitor, Observation, Phase, RequestFailure};
 use crate::image::{Image, OutputError};
 use crate::io_map::{DeviceId, IoMap, SignalId};
 use crate::plan::PlanError;
@@ -79,7 +81,7 @@ pub use crate::report::{
 };
 pub use clock::{
     ClockError, ClockMismatch, ClockVerdict, DeviceClock, PlantClockCheck, STATUS_LOCKSTEP_BIT,
-    check_clock, device_clock,
+    check_clock, clock_device, device_clock,
 };
 
 /// How scan time relates to plant time.
@@ -233,6 +235,12 @@ pub struct Scanner<C> {
     step_device: DeviceId,
     /// Per device (map order): its name and run counters; `lost` is this scan's link.
     devices: Vec<DeviceState>,
+    /// Per device: this scan's link for the monitor (allocated in `new`).
+    links: Vec<DeviceLink>,
+    /// Per actuator ([`Actuator::ALL`] order): the device of its command output.
+    actuator_devices: [DeviceId; Actuator::COUNT],
+    /// Per actuator: scans in which its command did not reach its device.
+    uncommanded_scans: ActuatorCounts,
     config: ScanConfig,
 }
 
@@ -243,6 +251,12 @@ struct DeviceState {
     lost: bool,
     comm_lost_scans: u64,
     failed_requests: u64,
+    /// Scans in which it answered every request.
+    good_scans: u64,
+    /// This scan: one of its requests failed.
+    failed: bool,
+    /// This scan: one of its writes failed (its outputs may not hold the commands).
+    write_failed: bool,
     safe_state: SafeState,
 }
 
@@ -289,6 +303,16 @@ impl<C: Controller> Scanner<C> {
             source,
         })?;
         let program = ControlProgram::new(controller, &config.control, config.plant_cycle_s);
+        let out = binding.outputs();
+        let actuator_devices = Actuator::ALL.map(|a| {
+            let id = match a {
+                Actuator::BeltConveyor => out.belt_conveyor_speed_setpoint.id(),
+                Actuator::VacuumPump1 => out.vacuum_pump_1_on.id(),
+                Actuator::VibrationConveyor => out.vibration_conveyor_on.id(),
+                Actuator::VacuumPump2 => out.vacuum_pump_2_on.id(),
+            };
+            map[id].device
+        });
         Ok(Scanner {
             image,
             binding,
@@ -316,9 +340,15 @@ impl<C: Controller> Scanner<C> {
                     lost: false,
                     comm_lost_scans: 0,
                     failed_requests: 0,
+                    good_scans: 0,
+                    failed: false,
+                    write_failed: false,
                     safe_state: SafeState::NotWritten,
                 })
                 .collect(),
+            links: vec![DeviceLink::default(); map.devices().len()],
+            actuator_devices,
+            uncommanded_scans: ActuatorCounts::default(),
             config,
         })
     }
@@ -351,6 +381,9 @@ impl<C: Controller> Scanner<C> {
         let now_s = self.plant_time_s();
         // The scan's first failed request, for the events.
         let mut failure: Option<RequestFailure> = None;
+        for link in &mut self.links {
+            link.failure = None;
+        }
         // 2. (lockstep) advance the plant, then read the inputs.
         if let Some(step) = self.step {
             match step.set(&mut self.image, f64::from(self.steps_per_scan)) {
@@ -367,7 +400,11 @@ impl<C: Controller> Scanner<C> {
                         Err(e) => {
                             self.counters.unconfirmed_steps += 1;
                             self.counters.last_error = Some(e);
-                            failure = failure.or(failed(Phase::Step, 0, Some(e)));
+                            let step_failure = failed(Phase::Step, 0, Some(e));
+                            failure = failure.or(step_failure);
+                            if let Some(link) = self.links.get_mut(self.step_device.index()) {
+                                link.failure = step_failure;
+                            }
                         }
                     }
                 }
@@ -381,20 +418,27 @@ impl<C: Controller> Scanner<C> {
             let Some(device) = DeviceId::from_index(d) else {
                 continue; // a validated map has at most MAX_DEVICES devices
             };
+            state.write_failed = false;
             let Some(transport) = transports.get_mut(d) else {
                 self.image.lose_device(device);
                 state.lost = true;
+                state.failed = true;
                 continue;
             };
             let read = self.image.read_device(device, &mut **transport, woke_ns);
             self.counters.requests += u64::from(read.requests);
             state.failed_requests += u64::from(read.failed);
+            state.failed = read.failed > 0;
             state.lost =
                 read.first_error.is_some_and(|e| e.is_comm_failure()) || !transport.is_connected();
             if let Some(e) = read.first_error {
                 self.counters.last_error = Some(e);
             }
-            failure = failure.or(failed(Phase::Read, read.first_failed, read.first_error));
+            let read_failure = failed(Phase::Read, read.first_failed, read.first_error);
+            failure = failure.or(read_failure);
+            if let Some(link) = self.links.get_mut(d) {
+                link.failure = link.failure.or(read_failure);
+            }
         }
         let comm_lost = self.devices.iter().any(|d| d.lost);
         let all_lost = self.devices.iter().all(|d| d.lost);
@@ -440,18 +484,33 @@ impl<C: Controller> Scanner<C> {
                 self.counters.requests += u64::from(written.requests);
                 if let Some(state) = self.devices.get_mut(d) {
                     state.failed_requests += u64::from(written.failed);
+                    state.failed |= written.failed > 0;
+                    state.write_failed = written.failed > 0;
                 }
                 if let Some(e) = written.first_error {
                     self.counters.last_error = Some(e);
                 }
-                failure = failure.or(failed(
-                    Phase::Write,
-                    written.first_failed,
-                    written.first_error,
-                ));
+                let write_failure = failed(Phase::Write, written.first_failed, written.first_error);
+                failure = failure.or(write_failure);
+                if let Some(link) = self.links.get_mut(d) {
+                    link.failure = link.failure.or(write_failure);
+                }
             }
         } else {
             self.counters.unwritten_scans += 1;
+        }
+        // An actuator whose command output sits on a lost device (or one whose write
+        // failed) was not commanded this scan.
+        let uncommanded = self.actuator_devices.map(|device| {
+            self.devices
+                .get(device.index())
+                .is_none_or(|d| d.lost || d.write_failed)
+                .then_some(device)
+        });
+        for (a, device) in Actuator::ALL.into_iter().zip(uncommanded) {
+            if device.is_some() {
+                self.uncommanded_scans.add(a);
+            }
         }
         let t_write = timing::now_ns();
         // 7. statistics.
@@ -463,19 +522,24 @@ impl<C: Controller> Scanner<C> {
         self.counters.comm_lost_cycles += u64::from(comm_lost);
         for d in &mut self.devices {
             d.comm_lost_scans += u64::from(d.lost);
+            d.good_scans += u64::from(!d.lost && !d.failed);
         }
         self.counters.good_scans += u64::from(inputs_good && !comm_lost);
         self.counters.failed_request_scans += u64::from(failure.is_some());
         if let Some(monitor) = &mut self.monitor {
-            // Several devices: the link events are of the devices together (summed counters).
-            let (counters, connect_failure) = combined(transports);
+            for ((link, state), d) in self.links.iter_mut().zip(&self.devices).zip(0..) {
+                link.lost = state.lost;
+                if let Some(t) = transports.get(d) {
+                    link.transport = t.counters();
+                    link.connect_failure = t.last_connect_failure();
+                }
+            }
             monitor.observe(&Observation {
                 scan: self.counters.scans - 1,
                 plant_time_s: now_s,
-                comm_lost,
+                devices: &self.links,
                 failure,
-                transport: counters,
-                connect_failure,
+                uncommanded,
                 watchdog_tripped: inputs.watchdog_tripped.get(),
                 trips: self.program.trips(),
                 interlocks_active: self.program.interlocks_active(),
@@ -766,6 +830,7 @@ impl<C: Controller> Scanner<C> {
             interlock_trips: *self.program.trips(),
             interlock_trips_total: self.program.trips().total(),
             discrepancy_alarms: *self.program.discrepancies().counts(),
+            uncommanded_scans: self.uncommanded_scans,
             energy_kj: run.energy_kj.supply_kj(),
             energy_by_actuator_kj: run.energy_kj,
             energy_total_kj: run.energy_total_kj,
@@ -787,6 +852,7 @@ impl<C: Controller> Scanner<C> {
                     comm_lost_scans: d.comm_lost_scans,
                     failed_requests: d.failed_requests,
                     reconnects: reconnects.get(i).copied().unwrap_or(0),
+                    good_scans: d.good_scans,
                     safe_state: d.safe_state,
                 })
                 .collect(),
