@@ -1,4 +1,6 @@
-//! `ecoscan sim`: the plant simulator as a Modbus TCP device, until SIGINT or SIGTERM.
+//! `ecoscan sim`: the plant simulator as a Modbus TCP device, until SIGINT or SIGTERM; with
+//! `--per-module`, as one device per module ([`plant_sim::modules`]), each taken down and
+//! up by `down N` / `up N` lines on standard input.
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
@@ -6,6 +8,7 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use clap::Args;
 use plant_sim::device::ClockMode;
+use plant_sim::modules::{ModuleCommand, ModuleEvent, device_name, run_modules_async};
 use plant_sim::server::{SimConfig, run_sim_async};
 
 use crate::cli_support::ShutdownSignals;
@@ -54,6 +57,12 @@ pub struct SimArgs {
     /// keeps the pipe open takes the simulator with it however it dies (even SIGKILL).
     #[arg(long)]
     exit_on_stdin_eof: bool,
+    /// One Modbus TCP device per plant module, each on its own port (--bind's port and the
+    /// next two; all kernel-picked for port 0), printing `listening module_N ADDR` each.
+    /// Standard input takes `down N` (close module N's listener and connections, printing
+    /// `module_N down ADDR`) and `up N` (listen on the same address again).
+    #[arg(long)]
+    per_module: bool,
 }
 
 /// Run `ecoscan sim`.
@@ -81,13 +90,16 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         ),
         None => None,
     };
-    let stdin_eof = args.exit_on_stdin_eof.then(stdin_eof);
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .thread_name("plant-sim")
         .build()
         .context("cannot start the async runtime")?;
+    if args.per_module {
+        return runtime.block_on(run_per_module(config, args.exit_on_stdin_eof));
+    }
+    let stdin_eof = args.exit_on_stdin_eof.then(stdin_eof);
     runtime.block_on(async move {
         // Handlers first: a parent may send SIGTERM as soon as it reads "listening".
         let signals = ShutdownSignals::register()?;
@@ -110,6 +122,63 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         .await
         .context("plant simulator")
     })
+}
+
+/// `ecoscan sim --per-module`: one device per module, commands from standard input, one
+/// machine-readable line on stdout per listener change.
+async fn run_per_module(config: SimConfig, exit_on_stdin_eof: bool) -> anyhow::Result<()> {
+    let signals = ShutdownSignals::register()?;
+    let (commands, eof) = stdin_commands();
+    let shutdown = async move {
+        if exit_on_stdin_eof {
+            tokio::select! {
+                () = signals.recv() => {}
+                _ = eof => {}
+            }
+        } else {
+            signals.recv().await;
+        }
+    };
+    run_modules_async(config, commands, shutdown, |event| match event {
+        ModuleEvent::Listening { module, addr } => {
+            println!("listening {} {addr}", device_name(module));
+        }
+        ModuleEvent::Down { module, addr } => println!("{} down {addr}", device_name(module)),
+        ModuleEvent::Refused { module, why } => {
+            eprintln!("{}: command refused: {why}", device_name(module));
+        }
+    })
+    .await
+    .context("plant simulator")
+}
+
+/// Module commands read from standard input, one a line, on a thread of their own (an
+/// unreadable line is named on stderr and skipped); the receiver fires at end of file.
+fn stdin_commands() -> (
+    tokio::sync::mpsc::Receiver<ModuleCommand>,
+    tokio::sync::oneshot::Receiver<()>,
+) {
+    let (tx, rx) = tokio::sync::mpsc::channel(16);
+    let (eof_tx, eof_rx) = tokio::sync::oneshot::channel();
+    std::thread::spawn(move || {
+        use std::io::BufRead as _;
+        for line in std::io::stdin().lock().lines() {
+            let Ok(line) = line else { break };
+            if line.trim().is_empty() {
+                continue;
+            }
+            match line.parse::<ModuleCommand>() {
+                Ok(command) => {
+                    if tx.blocking_send(command).is_err() {
+                        break;
+                    }
+                }
+                Err(why) => eprintln!("ecoscan sim: {why}"),
+            }
+        }
+        let _ = eof_tx.send(());
+    });
+    (rx, eof_rx)
 }
 
 /// Completes when standard input reaches end of file (or fails). The blocking read runs

@@ -6,6 +6,7 @@
 pub mod clock;
 pub mod device;
 pub mod layout;
+pub mod modules;
 pub mod params;
 pub mod plant;
 pub mod scenario;

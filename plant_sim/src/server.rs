@@ -56,7 +56,8 @@ use crate::device::{
     self, ClockMode, Device, DeviceConfig, Exception, MAX_READ_BITS, MAX_READ_REGISTERS,
     SharedDevice,
 };
-use crate::layout::holding_register as hr;
+use crate::layout::{Table, holding_register as hr};
+use crate::modules::{self, ModuleGate};
 use crate::scenario::{Scenario, ScenarioError};
 
 /// The reserved user-defined function code (spec section 5: 65-72 are user-defined) the
@@ -145,10 +146,37 @@ pub async fn serve<F>(
 where
     F: Future<Output = ()>,
 {
+    serve_module(listener, device, config, None, shutdown).await
+}
+
+/// One module's device ([`crate::modules`]): its number and its gate.
+#[derive(Debug, Clone)]
+pub struct ModuleAccess {
+    /// The module (1, 2 or 3): requests for addresses of another module get exception 02.
+    pub module: u8,
+    /// Takes its connections down.
+    pub gate: Arc<ModuleGate>,
+}
+
+/// [`serve`] as one module's device (`None`: the whole plant): only requests within the
+/// module's addresses are answered, and every connection fails at its next request once
+/// the module's gate moved on ([`ModuleGate::drop_connections`]).
+pub async fn serve_module<F>(
+    listener: TcpListener,
+    device: SharedDevice,
+    config: ServerConfig,
+    module: Option<ModuleAccess>,
+    shutdown: F,
+) -> Result<(), ServerError>
+where
+    F: Future<Output = ()>,
+{
     let service = Arc::new(DeviceService {
         device,
         unit_id: config.unit_id,
+        module: module.as_ref().map(|m| m.module),
     });
+    let gate = module.map(|m| m.gate);
     let allowed: Option<Vec<IpAddr>> = config
         .allowed_clients
         .map(|list| list.into_iter().map(|ip| ip.to_canonical()).collect());
@@ -164,6 +192,7 @@ where
             None
         };
         let service = Arc::clone(&service);
+        let gate = gate.as_ref().map(|g| (Arc::clone(g), g.generation()));
         async move {
             if !admitted {
                 tracing::warn!(%peer, "Modbus client refused: not in the allow-list");
@@ -179,6 +208,7 @@ where
             }
             let mut transport = FrameGuard::new(stream);
             transport.slot = Some(slot);
+            transport.gate = gate;
             Ok(Some((service, transport)))
         }
     };
@@ -198,6 +228,8 @@ type ServiceFuture = Pin<Box<dyn Future<Output = Result<Response, ExceptionCode>
 struct DeviceService {
     device: SharedDevice,
     unit_id: u8,
+    /// A module's device answers only its module's addresses.
+    module: Option<u8>,
 }
 
 impl Service for DeviceService {
@@ -211,6 +243,13 @@ impl Service for DeviceService {
             return Box::pin(std::future::ready(Err(ExceptionCode::GatewayTargetDevice)));
         }
         let request = req.request;
+        if let Some(module) = self.module
+            && request_span(&request).is_some_and(|(table, address, quantity)| {
+                !modules::owns(module, table, address, quantity)
+            })
+        {
+            return Box::pin(std::future::ready(Err(ExceptionCode::IllegalDataAddress)));
+        }
         if requested_steps(&request).is_some_and(|n| n > INLINE_STEPS) {
             let device = Arc::clone(&self.device);
             return Box::pin(async move {
@@ -226,6 +265,22 @@ impl Service for DeviceService {
 /// STEP writes of up to this many steps run inline on the connection's task (well under a
 /// millisecond); longer ones move to tokio's blocking pool so no worker stalls.
 const INLINE_STEPS: u16 = 1000;
+
+/// The table and address range a request touches (None: it touches no table).
+fn request_span(request: &Request<'_>) -> Option<(Table, u16, u16)> {
+    let len = |n: usize| u16::try_from(n).unwrap_or(u16::MAX);
+    Some(match request {
+        Request::ReadCoils(a, q) => (Table::Coil, *a, *q),
+        Request::ReadDiscreteInputs(a, q) => (Table::DiscreteInput, *a, *q),
+        Request::ReadHoldingRegisters(a, q) => (Table::HoldingRegister, *a, *q),
+        Request::ReadInputRegisters(a, q) => (Table::InputRegister, *a, *q),
+        Request::WriteSingleCoil(a, _) => (Table::Coil, *a, 1),
+        Request::WriteMultipleCoils(a, v) => (Table::Coil, *a, len(v.len())),
+        Request::WriteSingleRegister(a, _) => (Table::HoldingRegister, *a, 1),
+        Request::WriteMultipleRegisters(a, v) => (Table::HoldingRegister, *a, len(v.len())),
+        _ => return None,
+    })
+}
 
 /// The step count a request writes to the STEP register, if it writes it.
 fn requested_steps(request: &Request<'_>) -> Option<u16> {
@@ -322,6 +377,8 @@ const FRAME_CAP: usize = MBAP_HEADER_LEN + MAX_GUARDED_PDU;
 pub struct FrameGuard<T> {
     inner: T,
     slot: Option<ConnectionSlot>,
+    /// A module's connection: its gate and the generation it was accepted in.
+    gate: Option<(Arc<ModuleGate>, u64)>,
     inbound: [u8; FRAME_CAP],
     inbound_len: usize,
     ready: [u8; FRAME_CAP],
@@ -335,6 +392,7 @@ impl<T> FrameGuard<T> {
         FrameGuard {
             inner,
             slot: None,
+            gate: None,
             inbound: [0; FRAME_CAP],
             inbound_len: 0,
             ready: [0; FRAME_CAP],
@@ -416,6 +474,19 @@ fn guard_frame(frame: &[u8], out: &mut [u8; FRAME_CAP]) -> usize {
     }
 }
 
+impl<T> FrameGuard<T> {
+    /// A connection of a module taken down since it was accepted fails.
+    fn check_gate(&self) -> io::Result<()> {
+        match &self.gate {
+            Some((gate, generation)) if gate.generation() != *generation => Err(io::Error::new(
+                io::ErrorKind::ConnectionAborted,
+                "the module's device was taken down",
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
 impl<T: AsyncRead + Unpin> AsyncRead for FrameGuard<T> {
     fn poll_read(
         self: Pin<&mut Self>,
@@ -423,6 +494,7 @@ impl<T: AsyncRead + Unpin> AsyncRead for FrameGuard<T> {
         buf: &mut ReadBuf<'_>,
     ) -> Poll<io::Result<()>> {
         let this = self.get_mut();
+        this.check_gate()?;
         loop {
             if this.ready_pos < this.ready_len {
                 let n = buf.remaining().min(this.ready_len - this.ready_pos);
@@ -460,7 +532,9 @@ impl<T: AsyncWrite + Unpin> AsyncWrite for FrameGuard<T> {
         cx: &mut Context<'_>,
         buf: &[u8],
     ) -> Poll<io::Result<usize>> {
-        Pin::new(&mut self.get_mut().inner).poll_write(cx, buf)
+        let this = self.get_mut();
+        this.check_gate()?;
+        Pin::new(&mut this.inner).poll_write(cx, buf)
     }
 
     fn poll_flush(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
@@ -600,16 +674,9 @@ where
     runtime.block_on(run_sim_async(config, shutdown, on_listening))
 }
 
-/// [`run_sim`] on the caller's tokio runtime (multi- or current-thread).
-pub async fn run_sim_async<F, L>(
-    config: SimConfig,
-    shutdown: F,
-    on_listening: L,
-) -> Result<(), SimError>
-where
-    F: Future<Output = ()>,
-    L: FnOnce(SocketAddr),
-{
+/// What every way of running the simulator does first: refuse a non-loopback bind unless
+/// allowed (warn when allowed), load the scenario and build the device.
+pub(crate) fn prepare(config: &SimConfig) -> Result<(Scenario, SharedDevice), SimError> {
     if !config.bind.ip().is_loopback() {
         if !config.allow_non_loopback {
             return Err(SimError::NonLoopbackBind(config.bind));
@@ -621,6 +688,40 @@ where
     }
     let scenario = config.load_scenario()?;
     let device = Device::new(&scenario, config.device_config()).into_shared();
+    Ok((scenario, device))
+}
+
+/// Start the realtime clock of `device` when `config` runs one.
+pub(crate) fn start_clock(
+    config: &SimConfig,
+    device: &SharedDevice,
+) -> Result<Option<RealtimeClock>, SimError> {
+    Ok(match config.clock {
+        ClockMode::Realtime => Some(RealtimeClock::start(Arc::clone(device), config.speed)?),
+        ClockMode::Lockstep => None,
+    })
+}
+
+/// The server options `config` implies.
+pub(crate) fn server_config(config: &SimConfig) -> ServerConfig {
+    ServerConfig {
+        unit_id: config.unit_id,
+        allowed_clients: config.allowed_clients.clone(),
+        ..ServerConfig::default()
+    }
+}
+
+/// [`run_sim`] on the caller's tokio runtime (multi- or current-thread).
+pub async fn run_sim_async<F, L>(
+    config: SimConfig,
+    shutdown: F,
+    on_listening: L,
+) -> Result<(), SimError>
+where
+    F: Future<Output = ()>,
+    L: FnOnce(SocketAddr),
+{
+    let (scenario, device) = prepare(&config)?;
     let listener = TcpListener::bind(config.bind)
         .await
         .map_err(|source| SimError::Bind {
@@ -628,10 +729,7 @@ where
             source,
         })?;
     let local = listener.local_addr().unwrap_or(config.bind);
-    let clock = match config.clock {
-        ClockMode::Realtime => Some(RealtimeClock::start(Arc::clone(&device), config.speed)?),
-        ClockMode::Lockstep => None,
-    };
+    let clock = start_clock(&config, &device)?;
     tracing::info!(
         addr = %local,
         clock = config.clock.name(),
@@ -641,12 +739,7 @@ where
         "plant simulator listening"
     );
     on_listening(local);
-    let server_config = ServerConfig {
-        unit_id: config.unit_id,
-        allowed_clients: config.allowed_clients.clone(),
-        ..ServerConfig::default()
-    };
-    let result = serve(listener, device, server_config, shutdown).await;
+    let result = serve(listener, device, server_config(&config), shutdown).await;
     if let Some(clock) = clock {
         clock.stop();
     }
