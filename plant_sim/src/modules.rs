@@ -17,8 +17,10 @@
 //! heartbeat watchdog: the simulator's watchdog is fed by module 1's heartbeat alone, and
 //! a lost module 2 or 3 device keeps its outputs as last written.
 //!
-//! [`ModuleGate`] takes a module's device down and up: down closes its listener and makes
-//! every connection it accepted fail at its next request; up binds the same port again.
+//! [`ModuleGate`] takes a module's device down and up, as a PLC that loses power and comes
+//! back: down closes its listener, makes every connection it accepted fail at its next
+//! request and de-energizes the module's outputs (its coils off; module 1's belt setpoint
+//! 0); up binds the same port again, with the outputs off until a client writes them.
 //! Nothing here panics.
 
 use std::future::Future;
@@ -31,7 +33,9 @@ use tokio::sync::{mpsc, oneshot};
 use tokio::task::JoinHandle;
 
 use crate::device::SharedDevice;
-use crate::layout::{Table, coil, discrete_input as di, input_register as ir};
+use crate::layout::{
+    Table, coil, discrete_input as di, holding_register as hr, input_register as ir,
+};
 use crate::server::{
     ModuleAccess, ServerConfig, ServerError, SimConfig, SimError, prepare, serve_module,
     server_config, start_clock,
@@ -144,6 +148,27 @@ impl ModuleGate {
     /// Close every connection accepted so far (at its next request).
     pub fn drop_connections(&self) {
         self.generation.fetch_add(1, Ordering::AcqRel);
+    }
+}
+
+/// A module's PLC without power: its coils off and, for module 1, the belt setpoint 0.
+fn de_energize(device: &SharedDevice, module: u8) {
+    let Ok(mut d) = device.lock() else {
+        tracing::error!(
+            module,
+            "the device lock is poisoned; outputs not de-energized"
+        );
+        return;
+    };
+    for address in (0..coil::COUNT).filter(|&a| module_of(Table::Coil, a) == module) {
+        if let Err(e) = d.write_single_coil(address, false) {
+            tracing::error!(module, address, ?e, "coil not de-energized");
+        }
+    }
+    if module_of(Table::HoldingRegister, hr::BELT_CONVEYOR_SPEED_SETPOINT) == module
+        && let Err(e) = d.write_single_register(hr::BELT_CONVEYOR_SPEED_SETPOINT, 0)
+    {
+        tracing::error!(module, ?e, "belt setpoint not de-energized");
     }
 }
 
@@ -320,10 +345,13 @@ where
         };
         match command {
             ModuleCommand::Down(_) => match m.take_down().await {
-                Some(()) => on_event(ModuleEvent::Down {
-                    module: n,
-                    addr: m.addr,
-                }),
+                Some(()) => {
+                    de_energize(&device, n);
+                    on_event(ModuleEvent::Down {
+                        module: n,
+                        addr: m.addr,
+                    });
+                }
                 None => on_event(ModuleEvent::Refused {
                     module: n,
                     why: "already down".to_owned(),
