@@ -70,7 +70,7 @@ fn every_change_of_state_is_one_event_naming_its_request() {
     for _ in 0..3 {
         s.scan(&mut bank, 0);
     }
-    assert_eq!(live.read().link, LinkState::Lost);
+    assert_eq!(live.read().link(), LinkState::Lost);
     bank.set_connected(true);
     for _ in 0..5 {
         s.scan(&mut bank, 0);
@@ -82,7 +82,7 @@ fn every_change_of_state_is_one_event_naming_its_request() {
     s.scan(&mut bank, 0);
     s.write_safe_state(&mut bank, 0).expect("the bank confirms");
     let status = live.read();
-    assert_eq!((status.scans, status.link), (21, LinkState::Up));
+    assert_eq!((status.scans, status.link()), (21, LinkState::Up));
     assert_eq!(status.events_dropped, 0);
 
     // The interlocks' first trips come in between; the rest is one event per change.
@@ -90,10 +90,49 @@ fn every_change_of_state_is_one_event_naming_its_request() {
     let changes: Vec<Event> = all
         .iter()
         .copied()
-        .filter(|e| !matches!(e, Event::InterlockFirstTrip { .. }))
+        .filter(|e| {
+            !matches!(
+                e,
+                Event::InterlockFirstTrip { .. }
+                    | Event::ActuatorUncommanded { .. }
+                    | Event::ActuatorCommanded { .. }
+            )
+        })
         .collect();
+    // The only device lost: no actuator commanded for its 3 lost scans, each told once.
+    let uncommanded: Vec<(u64, u64)> = all
+        .iter()
+        .filter_map(|e| match *e {
+            Event::ActuatorUncommanded { scan, .. } => Some((scan, 0)),
+            Event::ActuatorCommanded {
+                scan,
+                uncommanded_scans,
+                ..
+            } => Some((scan, uncommanded_scans)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        uncommanded,
+        [
+            (10, 0),
+            (10, 0),
+            (10, 0),
+            (10, 0),
+            (13, 3),
+            (13, 3),
+            (13, 3),
+            (13, 3)
+        ]
+    );
     assert_eq!(changes.len(), 6, "{changes:#?}");
-    assert_eq!(changes[0], Event::Connected { scan: 0 });
+    assert_eq!(
+        changes[0],
+        Event::Connected {
+            scan: 0,
+            device: runtime::io_map::DeviceId::FIRST
+        }
+    );
     let Event::LinkLost {
         scan: 10,
         request: Some(request),

@@ -5,9 +5,15 @@
 //! mini hopper 1, is forced off (`belt_conveyor_input_not_good`), while the vibration
 //! conveyor, which depends on the other device only, keeps running; the lost scans are
 //! counted for module 1 alone, and after the link is back the belt runs again. The safe
-//! state at the end goes to both devices, each confirming it.
+//! state at the end goes to both devices, each confirming it. The events follow each
+//! device's link on its own, and the belt, whose setpoint sits on module 1, is counted not
+//! commanded for exactly the lost scans (an event at the loss and one at the restart).
 
-use runtime::control::{Action, Controller, InterlockId, PeriodOutcome, ProcessInputs};
+use std::sync::Arc;
+use std::time::Duration;
+
+use runtime::control::{Action, Actuator, Controller, InterlockId, PeriodOutcome, ProcessInputs};
+use runtime::events::{self, Event, LinkState, LiveStatus, Monitor, Received, RunProblem};
 use runtime::image::Quality;
 use runtime::io_map::IoMap;
 use runtime::process::required_signals;
@@ -79,6 +85,10 @@ fn losing_one_device_stops_only_the_actuators_that_depend_on_it() {
         ..ScanConfig::default()
     };
     let mut scanner = Scanner::new(&map, AllOn, config).expect("scanner");
+    let (tx, rx) = events::channel(256);
+    let live = Arc::new(LiveStatus::default());
+    scanner.attach_monitor(Monitor::new(tx, Arc::clone(&live)));
+    let plant = map.device_named("plant").expect("plant");
     let mut k = 0u64;
     // (phase, scans, module 1 connected, belt rpm written, vibration conveyor on): the
     // discrepancy time (2 s = 200 scans) is never reached with the belt's feedback off.
@@ -103,6 +113,17 @@ fn losing_one_device_stops_only_the_actuators_that_depend_on_it() {
             "{phase}: {o:?}"
         );
         assert_eq!(o.comm_lost, !connected, "{phase}");
+        let status = live.read();
+        let module_1_link = if connected {
+            LinkState::Up
+        } else {
+            LinkState::Lost
+        };
+        assert_eq!(
+            (status.devices, &status.links[..2]),
+            (2, &[module_1_link, LinkState::Up][..]),
+            "{phase}"
+        );
         // Only module 1's inputs follow its link; the other device's stay good.
         let q1 = scanner.image().quality(level_1);
         assert_eq!(q1.is_good(), connected, "{phase}: {q1:?}");
@@ -161,4 +182,89 @@ fn losing_one_device_stops_only_the_actuators_that_depend_on_it() {
         0
     );
     assert!(transports[0].is_connected());
+    // (device, good scans): module 1 answered 100 of the 140 scans.
+    let good: Vec<u64> = report.devices.iter().map(|d| d.good_scans).collect();
+    assert_eq!(good, [100, 140]);
+    // The belt was not commanded for the 40 lost scans; the others always were.
+    let uncommanded: Vec<u64> = Actuator::ALL
+        .map(|a| report.uncommanded_scans.get(a))
+        .to_vec();
+    assert_eq!(uncommanded, [40, 0, 0, 0], "{:?}", report.uncommanded_scans);
+    assert!(report.problems().is_empty(), "{:?}", report.problems());
+    // A device that never answered a whole scan fails the run by its name.
+    let mut never = report.clone();
+    never.devices[0].good_scans = 0;
+    assert!(
+        never.problems().iter().any(|p| matches!(
+            p,
+            RunProblem::DeviceNoGoodScan { device, scans: 140, comm_lost: 40 } if device == "module_1"
+        )),
+        "{:?}",
+        never.problems()
+    );
+
+    // The events: each device's link on its own, the belt's command lost and back.
+    drop(scanner.detach_monitor());
+    let mut all = Vec::new();
+    while let Received::Event(e) = rx.next(Duration::ZERO) {
+        all.push(e);
+    }
+    let links: Vec<Event> = all
+        .iter()
+        .copied()
+        .filter(|e| {
+            matches!(
+                e,
+                Event::Connected { .. }
+                    | Event::LinkLost { .. }
+                    | Event::LinkRestored { .. }
+                    | Event::ActuatorUncommanded { .. }
+                    | Event::ActuatorCommanded { .. }
+            )
+        })
+        .collect();
+    assert_eq!(links.len(), 6, "{links:#?}");
+    assert_eq!(
+        links[0],
+        Event::Connected {
+            scan: 0,
+            device: module_1
+        }
+    );
+    assert_eq!(
+        links[1],
+        Event::Connected {
+            scan: 0,
+            device: plant
+        }
+    );
+    assert!(
+        matches!(links[2], Event::LinkLost { scan: 50, device, .. } if device == module_1),
+        "{:?}",
+        links[2]
+    );
+    assert_eq!(
+        links[3],
+        Event::ActuatorUncommanded {
+            scan: 50,
+            actuator: Actuator::BeltConveyor,
+            device: module_1
+        }
+    );
+    assert!(
+        matches!(
+            links[4],
+            Event::LinkRestored { scan: 90, device, lost_scans: 40, .. } if device == module_1
+        ),
+        "{:?}",
+        links[4]
+    );
+    assert_eq!(
+        links[5],
+        Event::ActuatorCommanded {
+            scan: 90,
+            actuator: Actuator::BeltConveyor,
+            uncommanded_scans: 40
+        }
+    );
 }
