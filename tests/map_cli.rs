@@ -198,10 +198,41 @@ fn map_check_and_table_show_each_device() {
         "{csv}"
     );
     assert!(rows[2..].iter().all(|r| r.ends_with(",plc")), "{csv}");
-    // A run cannot yet exchange with two devices: it says so instead of sending every
-    // request to one of them.
-    let out = ecoscan(&["run", "--map", &file, "--duration", "0.1"]);
+    // A run exchanges with each device on its own connection and fails naming each device
+    // that never answered (nothing listens on either port here).
+    let free = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+    };
+    let (meter, plc) = (format!("meter={}", free()), format!("plc={}", free()));
+    let out = ecoscan(&[
+        "run",
+        "--map",
+        &file,
+        "--device",
+        &meter,
+        "--device",
+        &plc,
+        "--clock",
+        "lockstep",
+        "--duration",
+        "0.1",
+    ]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(stderr.contains("the map declares 2 devices"), "{stderr}");
+    for needle in [
+        "device meter: link lost at scan 0",
+        "device plc: link lost at scan 0",
+        "device meter: no scan was good (0 of 10; 10 lost communication)",
+        "device plc: no scan was good (0 of 10; 10 lost communication)",
+        "device plc: safe state NOT confirmed",
+    ] {
+        assert!(stderr.contains(needle), "{needle:?} not in\n{stderr}");
+    }
+    // A nameless --device is only for a map of one device.
+    let out = ecoscan(&["run", "--map", &file, "--device", "127.0.0.1:1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("declares 2 devices; name one"), "{stderr}");
 }
