@@ -4,7 +4,9 @@
 //! stdin: its listener closed, its connections failing, its outputs de-energized) for a
 //! minute of plant time, and comes back (`up 2`, the same port).
 //!
-//! Asserted from the run's JSON report: module 2's device alone lost scans (at least the
+//! First `probe` of the shipped map reads every signal, each device's on its own
+//! connection, and the single-device map against module 2's device is refused the other
+//! modules' addresses. Then, asserted from the run's JSON report: module 2's device alone lost scans (at least the
 //! outage), reconnected and confirmed the safe state; only the actuators that depend on it
 //! (vacuum pump 1 and the vibration conveyor: their commands and their interlock inputs
 //! sit there) were counted not commanded, for every lost scan; the belt conveyor and
@@ -149,6 +151,45 @@ fn losing_module_2s_device_stops_only_what_depends_on_it() {
             .unwrap_or_else(|| panic!("unexpected line {line:?}"));
         addrs.push(addr);
     }
+    // `probe` reads each device's signals on its own connection: all good.
+    let devices: Vec<String> = (1..=3)
+        .map(|m| format!("module_{m}={}", addrs[m - 1]))
+        .collect();
+    let probe = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
+        .args(["probe", "--map"])
+        .arg(per_module_map())
+        .args(devices.iter().flat_map(|d| ["--device", d.as_str()]))
+        .output()
+        .expect("ecoscan probe");
+    let table = String::from_utf8_lossy(&probe.stdout);
+    assert!(
+        probe.status.success(),
+        "{table}{}",
+        String::from_utf8_lossy(&probe.stderr)
+    );
+    for (module, signals) in [(1, 21), (2, 15), (3, 12)] {
+        let head = format!("device module_{module} {} unit 1", addrs[module - 1]);
+        let line = table
+            .lines()
+            .find(|l| l.contains(&head))
+            .unwrap_or_else(|| panic!("{head:?} not in\n{table}"));
+        assert!(line.ends_with(&format!("{signals} signals")), "{line}");
+    }
+    // Module 2's device is not the whole plant: the single-device map's reads of the other
+    // modules' addresses are refused (exception 02), naming the signals.
+    let probe = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
+        .args(["probe", "--map"])
+        .arg(common::io_map_path())
+        .args(["--device", &addrs[1].to_string()])
+        .output()
+        .expect("ecoscan probe");
+    let stderr = String::from_utf8_lossy(&probe.stderr);
+    assert!(!probe.status.success());
+    assert!(
+        stderr.contains("33 of 48 signals cannot be read") && stderr.contains("IllegalDataAddress"),
+        "{stderr}"
+    );
+
     let report = std::env::temp_dir().join(format!("per_module_{}.json", std::process::id()));
     let log = std::env::temp_dir().join(format!("per_module_{}.log", std::process::id()));
     let run = Proc(
