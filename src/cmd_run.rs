@@ -310,25 +310,15 @@ fn print_summary(r: &RunReport) {
         }
     }
     if r.uncommanded_scans.total() > 0 {
-        let scans: Vec<String> = runtime::control::Actuator::ALL
-            .into_iter()
-            .filter(|&a| r.uncommanded_scans.get(a) > 0)
-            .map(|a| format!("{} {}", a.name(), r.uncommanded_scans.get(a)))
-            .collect();
         println!(
             "  scans with an actuator not commanded (its output device lost; its watchdog must hold it safe): {}",
-            scans.join(", ")
+            nonzero(&r.uncommanded_scans)
         );
     }
     if r.discrepancy_alarms.total() > 0 {
-        let alarms: Vec<String> = runtime::control::Actuator::ALL
-            .into_iter()
-            .filter(|&a| r.discrepancy_alarms.get(a) > 0)
-            .map(|a| format!("{} {}", a.name(), r.discrepancy_alarms.get(a)))
-            .collect();
         println!(
             "  discrepancy alarms (feedback disagreed with the command): {}",
-            alarms.join(", ")
+            nonzero(&r.discrepancy_alarms)
         );
     }
     if r.events_dropped > 0 {
@@ -352,4 +342,14 @@ fn print_summary(r: &RunReport) {
             opt(p.j_per_l(), 0)
         );
     }
+}
+
+/// The actuators with a count, e.g. `vacuum_pump_1 12, vibration_conveyor 12`.
+fn nonzero(counts: &runtime::control::ActuatorCounts) -> String {
+    let named: Vec<String> = runtime::control::Actuator::ALL
+        .into_iter()
+        .filter(|&a| counts.get(a) > 0)
+        .map(|a| format!("{} {}", a.name(), counts.get(a)))
+        .collect();
+    named.join(", ")
 }

@@ -1,5 +1,5 @@
 //! Simulator of the laboratory bulk-good testbed (reference paper section 5), served as a
-//! Modbus TCP device.
+//! Modbus TCP device ([`server`]) or as one device per module ([`modules`]).
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 

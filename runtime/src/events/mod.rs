@@ -2,7 +2,8 @@
 //!
 //! The scan must not log, print or allocate, yet every change of state of a run should be
 //! told when it happens: the link lost (with the failed request and its cause), each
-//! connection attempt, the link restored, requests the device refuses, the device's
+//! connection attempt, the link restored — each of these per device, naming it — an
+//! actuator not commanded because the device of its output is lost (and commanded again), requests the device refuses, the device's
 //! watchdog tripped or cleared, the first trip of each interlock, the device's plant clock
 //! diverging from the steps it confirmed, each discrepancy alarm (an actuator whose feedback
 //! disagrees with its command), the first implausible reading of each counter (with the
