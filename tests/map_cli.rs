@@ -236,3 +236,27 @@ fn map_check_and_table_show_each_device() {
     assert!(!out.status.success());
     assert!(stderr.contains("declares 2 devices; name one"), "{stderr}");
 }
+
+#[test]
+fn demo_and_train_refuse_a_map_of_several_devices() {
+    let map =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("plant_sim/maps/per_module.toml");
+    let map = map.to_string_lossy().into_owned();
+    let out_dir = std::env::temp_dir().join(format!("map_cli_refuse_{}", std::process::id()));
+    let out_dir = out_dir.to_string_lossy().into_owned();
+    for command in ["demo", "train"] {
+        let out = ecoscan(&[command, "--map", &map, "--out", &out_dir]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{command}");
+        assert!(
+            stderr.contains(&format!(
+                "the map declares 3 devices; `ecoscan {command}` drives the simulator it starts as one device"
+            )),
+            "{command}: {stderr}"
+        );
+        assert!(
+            !std::path::Path::new(&out_dir).exists(),
+            "{command} refused before writing"
+        );
+    }
+}
