@@ -43,14 +43,35 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
             // Binding checks what loading cannot: the metering set, and the kind and
             // direction of every optional signal that is mapped.
             let binding = Binding::bind(&map, false).map_err(|e| anyhow!("{e}"))?;
-            println!(
-                "{}: ok, {} signals, device {}",
-                map.file(),
-                map.len(),
-                map.device().socket_addr()
-            );
+            if let [device] = map.devices() {
+                println!(
+                    "{}: ok, {} signals, device {}",
+                    map.file(),
+                    map.len(),
+                    device.socket_addr()
+                );
+            } else {
+                println!(
+                    "{}: ok, {} signals, {} devices",
+                    map.file(),
+                    map.len(),
+                    map.devices().len()
+                );
+                for (id, d) in map.device_ids().zip(map.devices()) {
+                    let signals = map.signals().iter().filter(|s| s.device == id).count();
+                    println!(
+                        "device \"{}\": {} unit {}, {signals} signals",
+                        d.name,
+                        d.socket_addr(),
+                        d.unit_id
+                    );
+                }
+            }
             println!("metering: {}", binding.metering());
             print!("{}", plant_listing(map.plant()));
+            for line in resolution_lines(&map) {
+                println!("{line}");
+            }
         }
         MapCommand::Table { file, csv } => {
             let map = load(&file)?;
@@ -82,7 +103,7 @@ pub fn signal_table() -> String {
             let declare = match s.kind {
                 SignalKind::Bit => "bool".to_owned(),
                 SignalKind::Number => "number".to_owned(),
-                SignalKind::Counter => "integer counter".to_owned(),
+                SignalKind::Counter => "int or f32 counter".to_owned(),
                 SignalKind::StatusBit(n) => format!("number (bit {n} used)"),
             };
             [
@@ -120,6 +141,30 @@ pub fn signal_table() -> String {
         out.push_str(&line(row.each_ref().map(String::as_str)));
     }
     out
+}
+
+/// One line per absolute `f32` counter: its resolution at full scale, a warning when that
+/// is coarser than one count ([`runtime::io_map::FloatResolution`]).
+pub fn resolution_lines(map: &IoMap) -> Vec<String> {
+    map.signals()
+        .iter()
+        .filter_map(|s| Some((s, s.float_resolution()?)))
+        .map(|(s, r)| {
+            let u = &s.unit;
+            let head = format!(
+                "signal \"{}\": absolute f32 counter: resolution {} {u} at full scale {} {u}",
+                s.name, r.step, r.full_scale
+            );
+            if r.coarse() {
+                format!(
+                    "warning: {head}, coarser than one count ({} {u}): an f32 holds every count only up to 2^24 counts ({} {u}); rescale the meter or map it as an integer counter",
+                    r.bound, r.exact_up_to
+                )
+            } else {
+                head
+            }
+        })
+        .collect()
 }
 
 /// Load and validate a map with every signal the control program needs.

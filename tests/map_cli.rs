@@ -33,6 +33,52 @@ fn map_check_prints_the_plant_with_units() {
     }
 }
 
+/// An absolute f32 counter: `map check` states its resolution at full scale, and warns when
+/// one f32 step there is coarser than one count (an f32 meter in J past 2^24 J).
+#[test]
+fn map_check_states_an_absolute_float_counters_resolution() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/io_map.toml"))
+        .expect("io_map.toml");
+    let block = |max: &str| {
+        text.replacen(
+            "name = \"energy_total\"\ntable = \"input_register\"\naddress = 32\ntype = \"u32\"\nscale = 0.1\n",
+            &format!(
+                "name = \"energy_total\"\ntable = \"input_register\"\naddress = 32\ntype = \"f32\"\nscale = 1.0\ncounter = \"absolute\"\nmax = {max}\n"
+            ),
+            1,
+        )
+    };
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    // (full scale J, the line map check prints)
+    let cases = [
+        (
+            "1000000.0",
+            "signal \"energy_total\": absolute f32 counter: resolution 0.0625 J at full scale 1000000 J",
+        ),
+        (
+            "100000000.0",
+            "warning: signal \"energy_total\": absolute f32 counter: resolution 8 J at full scale 100000000 J, coarser than one count (1 J): an f32 holds every count only up to 2^24 counts (16777216 J); rescale the meter or map it as an integer counter",
+        ),
+    ];
+    for (i, (max, line)) in cases.into_iter().enumerate() {
+        let edited = block(max);
+        assert_ne!(edited, text, "the energy_total block moved");
+        let path = dir.join(format!("absolute_{i}.toml"));
+        std::fs::write(&path, edited).expect("write the map");
+        let out = ecoscan(&["map", "check", &path.display().to_string()]);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{stdout}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            stdout.lines().any(|l| l == line),
+            "{line:?} not in\n{stdout}"
+        );
+    }
+}
+
 #[test]
 fn map_check_reports_every_error_an_unknown_key_included() {
     let dir = std::env::temp_dir().join(format!("ecoscan-map-cli-{}", std::process::id()));
@@ -87,5 +133,130 @@ fn readme_lists_the_control_programs_signals_and_the_status_bits() {
     ] {
         let row = format!("| {} | `{name}` |", mask.trailing_zeros());
         assert!(readme.contains(&row), "README lacks {row}");
+    }
+}
+
+/// A map with two devices, the shipped map's plant PLC and a separate energy meter holding
+/// `energy_total`: `map check` lists each device with its signals, `map table` heads each
+/// device's rows, and the CSV names each row's device.
+#[test]
+fn map_check_and_table_show_each_device() {
+    let shipped = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/io_map.toml"))
+        .expect("io_map.toml");
+    let meter = "[[device]]\nname = \"meter\"\nhost = \"127.0.0.1\"\nport = 5030\nunit_id = 7\ntimeout_ms = 20\n\n[[device]]\nname = \"plc\"\n";
+    let text = shipped
+        .replacen("[device]\n", meter, 1)
+        .replace("[[signal]]\n", "[[signal]]\ndevice = \"plc\"\n")
+        .replacen(
+            "device = \"plc\"\nname = \"energy_total\"",
+            "device = \"meter\"\nname = \"energy_total\"",
+            1,
+        );
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("two_devices.toml");
+    std::fs::write(&path, text).expect("write the map");
+    let file = path.display().to_string();
+    let out = ecoscan(&["map", "check", &file]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for line in [
+        format!("{file}: ok, 48 signals, 2 devices"),
+        "device \"meter\": 127.0.0.1:5030 unit 7, 1 signals".to_owned(),
+        "device \"plc\": 127.0.0.1:5020 unit 1, 47 signals".to_owned(),
+    ] {
+        assert!(
+            stdout.lines().any(|l| l == line),
+            "{line:?} not in\n{stdout}"
+        );
+    }
+    let out = ecoscan(&["map", "table", &file]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{table}");
+    // (line index, how it starts): header, rule, then each device's heading and rows.
+    let lines: Vec<&str> = table.lines().collect();
+    for (i, start) in [
+        (2, "device \"meter\": 127.0.0.1:5030 unit 7"),
+        (3, "energy_total "),
+        (4, "device \"plc\": 127.0.0.1:5020 unit 1"),
+        (5, "vacuum_pump_1_on "),
+    ] {
+        assert!(
+            lines.get(i).is_some_and(|l| l.starts_with(start)),
+            "line {i}: {start:?} in\n{table}"
+        );
+    }
+    assert_eq!(lines.len(), 2 + 2 + 48, "{table}");
+    let out = ecoscan(&["map", "table", "--csv", &file]);
+    let csv = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(rows[0].ends_with(",iec_type,device"), "{csv}");
+    assert!(
+        rows[1].starts_with("energy_total,") && rows[1].ends_with(",meter"),
+        "{csv}"
+    );
+    assert!(rows[2..].iter().all(|r| r.ends_with(",plc")), "{csv}");
+    // A run exchanges with each device on its own connection and fails naming each device
+    // that never answered (nothing listens on either port here).
+    let free = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+    };
+    let (meter, plc) = (format!("meter={}", free()), format!("plc={}", free()));
+    let out = ecoscan(&[
+        "run",
+        "--map",
+        &file,
+        "--device",
+        &meter,
+        "--device",
+        &plc,
+        "--clock",
+        "lockstep",
+        "--duration",
+        "0.1",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    for needle in [
+        "device meter: link lost at scan 0",
+        "device plc: link lost at scan 0",
+        "device meter: no scan was good (0 of 10; 10 lost communication)",
+        "device plc: no scan was good (0 of 10; 10 lost communication)",
+        "device plc: safe state NOT confirmed",
+    ] {
+        assert!(stderr.contains(needle), "{needle:?} not in\n{stderr}");
+    }
+    // A nameless --device is only for a map of one device.
+    let out = ecoscan(&["run", "--map", &file, "--device", "127.0.0.1:1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("declares 2 devices; name one"), "{stderr}");
+}
+
+#[test]
+fn demo_and_train_refuse_a_map_of_several_devices() {
+    let map =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("plant_sim/maps/per_module.toml");
+    let map = map.to_string_lossy().into_owned();
+    let out_dir = std::env::temp_dir().join(format!("map_cli_refuse_{}", std::process::id()));
+    let out_dir = out_dir.to_string_lossy().into_owned();
+    for command in ["demo", "train"] {
+        let out = ecoscan(&[command, "--map", &map, "--out", &out_dir]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{command}");
+        assert!(
+            stderr.contains(&format!(
+                "the map declares 3 devices; `ecoscan {command}` drives the simulator it starts as one device"
+            )),
+            "{command}: {stderr}"
+        );
+        assert!(
+            !std::path::Path::new(&out_dir).exists(),
+            "{command} refused before writing"
+        );
     }
 }

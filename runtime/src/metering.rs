@@ -340,15 +340,9 @@ mod tests {
         let (mut e2, mut e3) = (0.0f64, 0.0f64);
         let reading = |e2: f64, e3: f64, good: bool| Signal {
             value: MeterCounters {
-                energy_module_1: Some(Counter { raw: 0, scale: 0.1 }),
-                energy_module_2: Some(Counter {
-                    raw: (e2 * 10.0).round() as u32,
-                    scale: 0.1,
-                }),
-                energy_module_3: Some(Counter {
-                    raw: (e3 * 10.0).round() as u32,
-                    scale: 0.1,
-                }),
+                energy_module_1: Some(Counter::counts(0, 0.1)),
+                energy_module_2: Some(Counter::counts((e2 * 10.0).round() as u32, 0.1)),
+                energy_module_3: Some(Counter::counts((e3 * 10.0).round() as u32, 0.1)),
                 ..MeterCounters::default()
             },
             good,

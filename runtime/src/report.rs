@@ -6,7 +6,7 @@
 
 use serde::Serialize;
 
-use crate::control::{DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
+use crate::control::{ActuatorCounts, DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
 use crate::episode::{ActuatorEnergy, DeviceVolumes, EpisodeRecord};
 use crate::image::OutputError;
 use crate::metering::Metering;
@@ -154,6 +154,10 @@ pub struct RunReport {
     /// Discrepancy alarms per actuator: its running feedback disagreed with its command for
     /// the discrepancy time (0 for an actuator whose feedback is not mapped).
     pub discrepancy_alarms: DiscrepancyAlarms,
+    /// Per actuator: scans in which its command did not reach its device (the device of
+    /// its command output lost, or its write failed); meanwhile the device's own watchdog
+    /// must hold it safe.
+    pub uncommanded_scans: ActuatorCounts,
     /// Supply-station energy over the run (kJ): belt, vibration conveyor, vacuum pumps.
     pub energy_kj: f64,
     /// Energy per actuator over the run (kJ).
@@ -194,8 +198,28 @@ pub struct RunReport {
     pub safe_state: SafeState,
     /// Counters whose readings were refused as implausible (`max_rate`), with the first.
     pub counter_faults: Vec<CounterFault>,
+    /// Per device of the map (map order): its link over the run and its safe state.
+    pub devices: Vec<DeviceReport>,
     /// Real-time settings applied.
     pub realtime: RtReport,
+}
+
+/// One device's account of a run (a map with several devices has one each).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeviceReport {
+    /// The device's name in the map.
+    pub name: String,
+    /// Scans in which its link was lost (its inputs not good).
+    pub comm_lost_scans: u64,
+    /// Its failed requests.
+    pub failed_requests: u64,
+    /// Its transport's reconnects.
+    pub reconnects: u64,
+    /// Scans in which it answered every request (read, write and, on the device that
+    /// steps, the step).
+    pub good_scans: u64,
+    /// Whether it confirmed the safe state written at the end.
+    pub safe_state: SafeState,
 }
 
 /// The device's plant clock diverged from the steps it confirmed by more than the bound.

@@ -193,22 +193,13 @@ fn the_applied_action_reward_and_quality_of_a_period_are_reported() {
     let mut program = ControlProgram::new(probe(action), &config, 0.01);
     let mut inputs = calm_inputs();
     let meters = |energy_0p1j: u32| MeterCounters {
-        energy_belt_conveyor: Some(Counter {
-            raw: energy_0p1j,
-            scale: 0.1,
-        }),
+        energy_belt_conveyor: Some(Counter::counts(energy_0p1j, 0.1)),
         ..MeterCounters::default()
     };
     // The device's volume counters (evaluation only): set, and never in the outcome.
     let device = |inputs: &mut ProcessInputs, delivered_ml: u32, spilled_ml: u32| {
-        inputs.volume_delivered = Signal::good(Counter {
-            raw: delivered_ml,
-            scale: 0.001,
-        });
-        inputs.volume_spilled = Signal::good(Counter {
-            raw: spilled_ml,
-            scale: 0.001,
-        });
+        inputs.volume_delivered = Signal::good(Counter::counts(delivered_ml, 0.001));
+        inputs.volume_spilled = Signal::good(Counter::counts(spilled_ml, 0.001));
     };
     // Period 1 (scans 0..100): the belt counter wraps: u32::MAX - 4999 -> 5000 is 10 000
     // counts = 1000 J = 1 kJ; delivered 100 mL; spilled 0; mini hopper 1 at its limit from

@@ -1,5 +1,6 @@
-//! Counters that cannot lie: a counter must be an integer type in the map (an `f32` is
-//! refused at check and at bind, naming the signal and why), and a reading that rises faster
+//! Counters that cannot lie: a counter must be an integer type in the map (an `f32` not
+//! declared an absolute reading is refused at check and at bind, naming the signal and why;
+//! the absolute `f32` counter is tested in `faults_counters_absolute`), and a reading that rises faster
 //! than the map's `max_rate` is refused (Bad tag, the scan's inputs and the decision period
 //! not good), with one message that suggests the other word order when it would have been
 //! plausible. Driven through the in-memory bank ([`MemoryBank`]) with the repository's
@@ -14,25 +15,12 @@ use runtime::scan::{Clock, ScanConfig, Scanner};
 use runtime::timing::RtReport;
 use runtime::transport::MemoryBank;
 
-fn default_map_text() -> String {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
-    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
+#[path = "support/shipped_map.rs"]
+mod shipped_map;
+use shipped_map::{default_map_text, with_signal};
 
-/// The default map with `name`'s block edited by `edit`.
-fn with_signal(name: &str, edit: impl Fn(&str) -> String) -> String {
-    let text = default_map_text();
-    let start = text.find(&format!("name = \"{name}\"")).expect(name);
-    let end = start + text[start..].find("[[signal]]").expect("a next signal");
-    format!(
-        "{}{}{}",
-        &text[..start],
-        edit(&text[start..end]),
-        &text[end..]
-    )
-}
-
-/// A counter every map must have (the check refuses its wrong kind with the line).
+/// A counter a map may have (an evaluation-only one: its kind is checked when it is mapped,
+/// by the binding that `map check` and every run go through).
 const COUNTER: &str = "volume_delivered";
 
 #[test]
@@ -41,21 +29,7 @@ fn a_float_counter_is_refused_at_check_and_at_bind() {
         b.replace("type = \"u32\"", "type = \"f32\"")
             .replace("max_rate = 50.0\n", "")
     });
-    let line = text
-        .lines()
-        .position(|l| l == "type = \"f32\"")
-        .expect("edited")
-        + 1;
-    let why = "an integer counter (u16, i16, u32 or i32: its increase is a difference of raw counts, which a float's bits are not)";
-    let Err(e) = IoMap::parse("f32.toml", &text, required_signals(false)) else {
-        panic!("an f32 counter passed the check");
-    };
-    assert_eq!(
-        e.to_string(),
-        format!(
-            "f32.toml:{line}: signal \"volume_delivered\": key \"type\": the control program needs {why} it reads, found type f32"
-        )
-    );
+    let why = "a counter: an integer type (u16, i16, u32 or i32: its increase is a difference of raw counts, which a float's bits are not) or an f32 declared counter = \"absolute\"";
     let map = IoMap::parse("f32.toml", &text, &[]).expect("valid without the program's needs");
     let Err(e) = Binding::bind(&map, false) else {
         panic!("an f32 counter was bound");
@@ -82,7 +56,7 @@ fn a_float_counter_is_refused_at_check_and_at_bind() {
     assert_eq!(
         e.to_string(),
         format!(
-            "f32.toml:{line}: signal \"volume_delivered\": key \"max_rate\": applies to integer counters (u16, i16, u32, i32) only, not f32"
+            "f32.toml:{line}: signal \"volume_delivered\": key \"max_rate\": applies to counters only: integer types (u16, i16, u32, i32), or an f32 declared counter = \"absolute\"; not f32"
         )
     );
 }

@@ -50,7 +50,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::episode::{ActuatorEnergy, Meters, RewardWeights, VolumeEstimates};
 pub use crate::process::{ProcessInputs, Signal};
-pub use discrepancy::{Actuator, Disagreement, Discrepancies, DiscrepancyAlarms};
+pub use discrepancy::{Actuator, ActuatorCounts, Disagreement, Discrepancies, DiscrepancyAlarms};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
 pub use paper_baseline::{PaperBaseline, PaperBaselineConfig};
 pub use plant::{BeltConstants, PlantConstants, PumpConstants, PumpKind};
