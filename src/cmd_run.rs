@@ -186,6 +186,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     bail!("the run failed: {}", why.join("; "))
 }
 
+/// The longest the start-up read of the device's clock waits for an answer.
+const CLOCK_PROBE_TIMEOUT: std::time::Duration = std::time::Duration::from_millis(500);
+
 /// The clock of the run: the one asked for, checked against what the device's status word
 /// says (read once, on a connection of its own to the device of `status`, or of `step`,
 /// with several devices), or the one the device runs (`auto`).
@@ -193,8 +196,12 @@ fn choose_clock(map: &runtime::io_map::IoMap, arg: ClockArg, speed: f64) -> anyh
     let device = map
         .device_by_id(clock_device(map))
         .unwrap_or_else(|| map.device());
-    let mut probe = ModbusTcp::new(TcpConfig::from_device(device))
-        .context("cannot start the Modbus TCP client")?;
+    // Once, before the first scan: no cycle to keep, so a slow first answer (a loaded host,
+    // a device still starting) is waited for up to CLOCK_PROBE_TIMEOUT rather than read as
+    // "no status".
+    let mut config = TcpConfig::from_device(device);
+    config.timeout = config.timeout.max(CLOCK_PROBE_TIMEOUT);
+    let mut probe = ModbusTcp::new(config).context("cannot start the Modbus TCP client")?;
     let device = device_clock(map, &mut probe, runtime::timing::now_ns())?;
     if let DeviceClock::Unknown { error, .. } = device {
         let why = error.map_or_else(|| "no answer".to_owned(), |e| e.to_string());

@@ -53,7 +53,7 @@ fn every_signal_is_the_single_device_maps_on_its_modules_device() {
         per_device[usize::from(module - 1)] += 1;
     }
     // Module 1 holds the plant-wide registers too; module 2 has four stages' signals.
-    assert_eq!(per_device, [21, 15, 12], "signals per module device");
+    assert_eq!(per_device, [22, 16, 13], "signals per module device");
     assert_eq!(per_module.plant(), single.plant(), "plant constants");
 }
 

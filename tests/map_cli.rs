@@ -163,9 +163,9 @@ fn map_check_and_table_show_each_device() {
         String::from_utf8_lossy(&out.stderr)
     );
     for line in [
-        format!("{file}: ok, 48 signals, 2 devices"),
+        format!("{file}: ok, 51 signals, 2 devices"),
         "device \"meter\": 127.0.0.1:5030 unit 7, 1 signals".to_owned(),
-        "device \"plc\": 127.0.0.1:5020 unit 1, 47 signals".to_owned(),
+        "device \"plc\": 127.0.0.1:5020 unit 1, 50 signals".to_owned(),
     ] {
         assert!(
             stdout.lines().any(|l| l == line),
@@ -188,7 +188,7 @@ fn map_check_and_table_show_each_device() {
             "line {i}: {start:?} in\n{table}"
         );
     }
-    assert_eq!(lines.len(), 2 + 2 + 48, "{table}");
+    assert_eq!(lines.len(), 2 + 2 + 51, "{table}");
     let out = ecoscan(&["map", "table", "--csv", &file]);
     let csv = String::from_utf8_lossy(&out.stdout);
     let rows: Vec<&str> = csv.lines().collect();

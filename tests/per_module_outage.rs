@@ -168,7 +168,7 @@ fn losing_module_2s_device_stops_only_what_depends_on_it() {
         "{table}{}",
         String::from_utf8_lossy(&probe.stderr)
     );
-    for (module, signals) in [(1, 21), (2, 15), (3, 12)] {
+    for (module, signals) in [(1, 22), (2, 16), (3, 13)] {
         let head = format!("device module_{module} {} unit 1", addrs[module - 1]);
         let line = table
             .lines()
@@ -187,7 +187,7 @@ fn losing_module_2s_device_stops_only_what_depends_on_it() {
     let stderr = String::from_utf8_lossy(&probe.stderr);
     assert!(!probe.status.success());
     assert!(
-        stderr.contains("33 of 48 signals cannot be read") && stderr.contains("IllegalDataAddress"),
+        stderr.contains("35 of 51 signals cannot be read") && stderr.contains("IllegalDataAddress"),
         "{stderr}"
     );
 

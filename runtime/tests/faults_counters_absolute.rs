@@ -4,7 +4,8 @@
 //! wrong reading (Bad tag, the scan not good, one message saying it fell), `max_rate`
 //! applies, and its resolution at full scale (`max`) is stated against one count. Driven
 //! through the in-memory bank ([`MemoryBank`]) with the repository's `io_map.toml`, whose
-//! `energy_total` is here an f32 meter in J.
+//! `energy_vacuum_pump_1` (a meter the control program uses: a refused reading makes its
+//! scan not good) is here an f32 meter in J.
 
 use runtime::control::{Action, Controller, PeriodOutcome, ProcessInputs};
 use runtime::image::Quality;
@@ -18,14 +19,14 @@ use runtime::transport::MemoryBank;
 mod shipped_map;
 use shipped_map::{default_map_text, with_signal};
 
-/// `energy_total` as an f32 meter in J (scale 1), full scale `max`, with `extra` keys.
+/// `energy_vacuum_pump_1` as an f32 meter in J (scale 1), full scale `max`, with `extra` keys.
 fn absolute(max: &str, extra: &str) -> String {
     absolute_scaled(1.0, max, extra)
 }
 
 /// As [`absolute`], with `scale`.
 fn absolute_scaled(scale: f64, max: &str, extra: &str) -> String {
-    with_signal("energy_total", |b| {
+    with_signal("energy_vacuum_pump_1", |b| {
         b.replace("type = \"u32\"", "type = \"f32\"")
             .replace("scale = 0.1", &format!("scale = {scale:?}"))
             .replace(
@@ -35,11 +36,11 @@ fn absolute_scaled(scale: f64, max: &str, extra: &str) -> String {
     })
 }
 
-/// The 1-based line of the first line `l` with `pred(l)` after `energy_total`'s name.
+/// The 1-based line of the first line `l` with `pred(l)` after `energy_vacuum_pump_1`'s name.
 fn line_of(text: &str, pred: impl Fn(&str) -> bool) -> usize {
     text.lines()
         .enumerate()
-        .skip_while(|(_, l)| *l != "name = \"energy_total\"")
+        .skip_while(|(_, l)| *l != "name = \"energy_vacuum_pump_1\"")
         .find(|(_, l)| pred(l))
         .expect("the key")
         .0
@@ -51,7 +52,7 @@ fn an_absolute_float_counter_is_admitted_and_its_mistakes_are_named() {
     let ok = absolute("max = 1000000.0\n", "");
     let map =
         IoMap::parse("abs.toml", &ok, required_signals(false)).unwrap_or_else(|e| panic!("{e}"));
-    assert!(map[map.signal("energy_total").expect("mapped")].is_absolute_counter());
+    assert!(map[map.signal("energy_vacuum_pump_1").expect("mapped")].is_absolute_counter());
 
     // (text, key whose line is reported, message after the key).
     let cases: [(String, &str, &str); 4] = [
@@ -83,7 +84,7 @@ fn an_absolute_float_counter_is_admitted_and_its_mistakes_are_named() {
         };
         assert_eq!(
             e.to_string(),
-            format!("abs.toml:{line}: signal \"energy_total\": key \"{key}\": {message}")
+            format!("abs.toml:{line}: signal \"energy_vacuum_pump_1\": key \"{key}\": {message}")
         );
     }
 }
@@ -103,7 +104,7 @@ fn the_resolution_at_full_scale_is_stated_against_one_count() {
         let text = absolute_scaled(scale, &format!("max = {max:.1}\n"), "");
         let map = IoMap::parse("abs.toml", &text, required_signals(false))
             .unwrap_or_else(|e| panic!("{e}"));
-        let r = map[map.signal("energy_total").expect("mapped")]
+        let r = map[map.signal("energy_vacuum_pump_1").expect("mapped")]
             .float_resolution()
             .expect("absolute with max");
         assert!(
@@ -118,7 +119,7 @@ fn the_resolution_at_full_scale_is_stated_against_one_count() {
     let map = IoMap::parse("ok.toml", &default_map_text(), required_signals(false))
         .unwrap_or_else(|e| panic!("{e}"));
     assert!(
-        map[map.signal("energy_total").expect("mapped")]
+        map[map.signal("energy_vacuum_pump_1").expect("mapped")]
             .float_resolution()
             .is_none()
     );
@@ -141,7 +142,7 @@ fn an_absolute_reading_is_subtracted_as_floats_and_a_fall_is_refused() {
     let text = absolute("max = 1000000.0\n", "");
     let map =
         IoMap::parse("abs.toml", &text, required_signals(false)).unwrap_or_else(|e| panic!("{e}"));
-    let id = map.signal("energy_total").expect("mapped");
+    let id = map.signal("energy_vacuum_pump_1").expect("mapped");
     let address = usize::from(map[id].address);
     let mut bank = MemoryBank::for_map(&map);
     let config = ScanConfig {
@@ -178,9 +179,9 @@ fn an_absolute_reading_is_subtracted_as_floats_and_a_fall_is_refused() {
     // 50 (from zero after the fall) + 400 (50 -> 450) + 0.25 J.
     let want_kj = 0.51275;
     assert!(
-        (report.energy_total_kj - want_kj).abs() <= 1e-9,
-        "energy_total_kj {} want {want_kj}",
-        report.energy_total_kj
+        (report.energy_by_actuator_kj.vacuum_pump_1 - want_kj).abs() <= 1e-9,
+        "vacuum pump 1 {} kJ want {want_kj}",
+        report.energy_by_actuator_kj.vacuum_pump_1
     );
     assert_eq!(
         report.counter_faults.len(),
@@ -192,7 +193,7 @@ fn an_absolute_reading_is_subtracted_as_floats_and_a_fall_is_refused() {
     assert_eq!(fault.refused_readings, 2);
     assert_eq!(
         fault.to_string(),
-        "signal \"energy_total\": implausible counter: its absolute reading fell 5062.500 J in 0.010 s (a reset or a wrong reading; counted from zero); 2 reading(s) refused, their periods not good"
+        "signal \"energy_vacuum_pump_1\": implausible counter: its absolute reading fell 5062.500 J in 0.010 s (a reset or a wrong reading; counted from zero); 2 reading(s) refused, their periods not good"
     );
     // The reading's own arithmetic: a float subtraction, never a wrapping one of its bits.
     let (a, b) = (Counter::reading(5012.5, 1.0), Counter::reading(5000.0, 1.0));

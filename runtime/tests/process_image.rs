@@ -178,8 +178,20 @@ fn unmapped_optional_signals_read_as_their_fallback() {
     let binding = Binding::bind(&map, false).expect("binds without optional signals");
     let inputs = decoded(&map, &binding);
     assert_eq!(inputs.watchdog_tripped.get(), Some(false));
-    assert!(inputs.meters.good && !inputs.meters.value.air_counted);
+    // No status word (as on a real plant): the air meters the map has are counted.
+    assert!(inputs.meters.good && inputs.meters.value.air_counted);
     assert!(inputs.all_good());
+    // Without the air meters too, air is not counted.
+    let air = [
+        "air_energy_vibration_conveyor",
+        "air_energy_vacuum_pump_1",
+        "air_energy_vacuum_pump_2",
+    ];
+    let text = air.iter().fold(text, |t, name| without(&t, name));
+    let map = parse("no_air.toml", &text, false);
+    let binding = Binding::bind(&map, false).expect("binds without air meters");
+    let inputs = decoded(&map, &binding);
+    assert!(inputs.meters.good && !inputs.meters.value.air_counted);
 }
 
 #[test]

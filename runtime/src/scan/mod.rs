@@ -689,7 +689,18 @@ impl<C: Controller> Scanner<C> {
                         state.safe_state = SafeState::NotConfirmed(SafeStateError::Write(e));
                         continue;
                     };
-                    let written = self.image.write_device(device, &mut **transport, now_ns);
+                    // The last word to a device: a link that dropped (a timeout of the last
+                    // scan, a restart) is reconnected first, and a write that dropped it is
+                    // tried once more on a new connection, before the state counts as not
+                    // confirmed.
+                    if !transport.is_connected() {
+                        transport.poll_reconnect(now_ns);
+                    }
+                    let mut written = self.image.write_device(device, &mut **transport, now_ns);
+                    if written.first_error.is_some() && !transport.is_connected() {
+                        transport.poll_reconnect(now_ns);
+                        written = self.image.write_device(device, &mut **transport, now_ns);
+                    }
                     request = request.or(failed(
                         Phase::Write,
                         written.first_failed,
