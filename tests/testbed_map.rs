@@ -39,7 +39,7 @@ const AIR: [&str; 3] = [
 
 #[test]
 fn each_testbed_map_is_the_required_set_with_one_metering_and_the_shipped_addresses() {
-    let shipped = IoMap::load(&repo("io_map.toml"), &[]).expect("io_map.toml");
+    let shipped = IoMap::load(repo("io_map.toml"), &[]).expect("io_map.toml");
     let required: Vec<&str> = SIGNALS
         .iter()
         .filter(|s| s.class.is_required(true))
@@ -50,7 +50,7 @@ fn each_testbed_map_is_the_required_set_with_one_metering_and_the_shipped_addres
         ("tests/data/testbed_map.toml", &PER_DRIVE[..]),
         ("tests/data/testbed_map_per_module.toml", &PER_MODULE[..]),
     ] {
-        let map = IoMap::load(&repo(file), &[]).expect(file);
+        let map = IoMap::load(repo(file), &[]).expect(file);
         let mut want: Vec<&str> = required
             .iter()
             .copied()
