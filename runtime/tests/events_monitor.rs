@@ -316,6 +316,8 @@ fn the_verdict_names_each_way_a_run_fails() {
     );
 
     // No link at all: no good scan, every request failed, the safe state not confirmed.
+    // Failed requests: 5 per scan, and the safe state's two writes twice (tried again after
+    // a reconnect attempt): 500 + 4.
     bank.set_connected(false);
     let lost = run(&mut bank);
     let text: Vec<String> = lost.problems().iter().map(ToString::to_string).collect();
@@ -323,7 +325,7 @@ fn the_verdict_names_each_way_a_run_fails() {
         text,
         [
             "no scan was good (0 of 100; 100 lost communication)",
-            "a request failed on every scan (100 of 100; failed requests: 502 not connected)",
+            "a request failed on every scan (100 of 100; failed requests: 504 not connected)",
             "safe state NOT confirmed — the device's watchdog must act \
              (WriteMultipleCoils: not connected)",
         ]

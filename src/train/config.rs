@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use plant_sim::scenario::Scenario;
-use runtime::control::PlantConstants;
+use runtime::control::{PlantConstants, PumpKind};
 use runtime::control::learned::LearnedConfig;
 use serde::{Deserialize, Serialize};
 
@@ -48,6 +48,11 @@ pub struct TrainConfig {
     pub priming: TrainPriming,
     /// The learner.
     pub learner: LearnedConfig,
+    /// The vacuum pumps' kind as the plant's data sheet states it, over the map's
+    /// `[plant.vacuum_pump_N] kind` (not a file key: a plant of the family of random plants
+    /// sets it, as its engineer would write it into the plant file).
+    #[serde(skip)]
+    pub pump_kind: Option<PumpKind>,
 }
 
 /// The longest priming time the control program accepts per pump (`[priming]`): the
@@ -72,6 +77,10 @@ impl TrainConfig {
         }
         if let Some(max) = self.priming.vacuum_pump_2_max_s {
             p.vacuum_pump_2.max_on_s = max;
+        }
+        if let Some(kind) = self.pump_kind {
+            p.vacuum_pump_1.kind = kind;
+            p.vacuum_pump_2.kind = kind;
         }
         p
     }
