@@ -282,4 +282,18 @@ fn the_status_word_says_which_clock_the_device_runs() {
     assert!(unknown.auto_steps());
     assert_eq!(check_clock(realtime, unknown), Ok(()));
     assert_eq!(check_clock(lockstep, unknown), Ok(()));
+
+    // No status word in the map (a real plant, the testbed maps): the device does not say;
+    // auto runs realtime, an explicit clock is taken as asked.
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/testbed_map.toml"),
+    )
+    .expect("the testbed map");
+    let testbed = IoMap::parse("testbed_map.toml", &text, &[]).expect("valid");
+    let mut bank = MemoryBank::for_map(&testbed);
+    let silent = device_clock(&testbed, &mut bank, 0).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(silent, DeviceClock::NotSaid);
+    assert!(!silent.auto_steps());
+    assert_eq!(check_clock(realtime, silent), Ok(()));
+    assert_eq!(check_clock(lockstep, silent), Ok(()));
 }

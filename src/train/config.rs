@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use plant_sim::scenario::Scenario;
-use runtime::control::{PlantConstants, PumpKind};
 use runtime::control::learned::LearnedConfig;
+use runtime::control::{PlantConstants, PumpKind};
 use serde::{Deserialize, Serialize};
 
 /// Timing of the co-simulation (`[scan]` of a train config file).

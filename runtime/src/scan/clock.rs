@@ -6,7 +6,8 @@
 //! A lockstep scan against a device with its own clock has every step write refused and
 //! never advances anything; a realtime scan against a device that waits for steps never
 //! sees the plant move. Both are refused at start. A device whose map has no `status`
-//! signal (a real plant) runs its own clock.
+//! signal (a real plant) does not say: `auto` runs it realtime, an explicit clock is taken as
+//! asked (the engineer knows the device; a simulator behind a testbed map needs lockstep).
 //!
 //! Plant time in a stepping run counts only the steps the device confirmed (a refused or
 //! lost step write did not advance the plant). The device's `plant_time` register, when
@@ -27,8 +28,10 @@ use crate::transport::{Transport, TransportError};
 pub enum DeviceClock {
     /// It advances only through the `step` register (lockstep).
     Steps,
-    /// It runs its own clock (realtime), or the map has no `status` signal (a real device).
+    /// It runs its own clock (realtime).
     Own,
+    /// The map has no `status` signal (a real device): it does not say.
+    NotSaid,
     /// The status word could not be read.
     Unknown {
         /// The first failed read request's error, if one failed.
@@ -44,7 +47,7 @@ impl DeviceClock {
     pub const fn auto_steps(self) -> bool {
         match self {
             DeviceClock::Steps => true,
-            DeviceClock::Own => false,
+            DeviceClock::Own | DeviceClock::NotSaid => false,
             DeviceClock::Unknown { map_has_step, .. } => map_has_step,
         }
     }
@@ -85,7 +88,7 @@ pub fn device_clock<T: Transport + ?Sized>(
         source,
     })?;
     let Some(status) = map.signal(STATUS) else {
-        return Ok(DeviceClock::Own);
+        return Ok(DeviceClock::NotSaid);
     };
     let read = image.read_device(map[status].device, transport, now_ns);
     Ok(match image.tag(status) {
@@ -144,8 +147,8 @@ impl ClockMismatch {
     }
 }
 
-/// Whether `clock` fits `device`. An unknown device clock fits any clock (the run's own
-/// events then say why the device does not answer).
+/// Whether `clock` fits `device`. An unknown device clock, or one the map gives no way to
+/// ask, fits any clock (the run's own events then say why the device does not answer).
 pub fn check_clock(clock: Clock, device: DeviceClock) -> Result<(), ClockMismatch> {
     match (clock.steps(), device) {
         (true, DeviceClock::Own) => Err(ClockMismatch::DeviceRunsOwnClock),
