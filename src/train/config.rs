@@ -49,8 +49,8 @@ pub struct TrainConfig {
     /// The learner.
     pub learner: LearnedConfig,
     /// The vacuum pumps' kind as the plant's data sheet states it, over the map's
-    /// `[plant.vacuum_pump_N] kind` (not a file key: a plant of the family of random plants
-    /// sets it, as its engineer would write it into the plant file).
+    /// `[plant.vacuum_pump_N] kind` (not a file key: training sets it to the simulated
+    /// plant's kind, as its engineer would write it into the plant file).
     #[serde(skip)]
     pub pump_kind: Option<PumpKind>,
 }

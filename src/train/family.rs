@@ -32,7 +32,7 @@ use plant_sim::scenario::{Demand, DemandPoint, Scenario};
 use rand::RngExt as _;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::SeedableRng;
-use runtime::io_map::{IoMap, PumpKind};
+use runtime::io_map::IoMap;
 
 use super::{
     ControllerSummary, ENERGY_BASIS, ScenarioSummary, TrainOptions, TrainScenario, WINDOW,
@@ -302,15 +302,7 @@ pub fn run_family(
         let name = format!("plant-{id:02}");
         let file = format!("family/{name}.toml");
         runtime::fsio::write_atomic(&out.join(&file), scenario.to_toml().as_bytes())?;
-        // The pump kind is a data-sheet fact the plant's engineer writes into its plant file;
-        // the learner is never told it (nor anything else of the plant).
-        let mut config = base.config;
-        config.pump_kind = Some(match scenario.pump_model {
-            PumpModel::Container => PumpKind::Container,
-            PumpModel::Direct => PumpKind::Direct,
-        });
         let opts = TrainOptions {
-            config,
             scenario: TrainScenario {
                 name: file.clone(),
                 scenario: scenario.clone(),

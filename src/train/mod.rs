@@ -43,9 +43,10 @@ pub mod summary;
 use std::path::{Path, PathBuf};
 
 use anyhow::bail;
+use plant_sim::plant::PumpModel;
 use runtime::control::ControlConfig;
 use runtime::control::learned::Learned;
-use runtime::io_map::IoMap;
+use runtime::io_map::{IoMap, PumpKind};
 use runtime::process::required_signals;
 use runtime::scan::{Clock, ScanConfig};
 
@@ -108,6 +109,15 @@ pub fn train_scenario(
     if o.episodes == 0 || o.seeds == 0 {
         bail!("--episodes and --seeds must be at least 1");
     }
+    // The pump kind is a data-sheet fact the plant's engineer writes into its plant file
+    // (`[plant.vacuum_pump_N] kind`): training on a simulated plant of either kind, the plant
+    // file says the kind it has. The learner is never told it (nor anything of the plant).
+    let mut o = o.clone();
+    o.config.pump_kind = Some(match o.scenario.scenario.pump_model {
+        PumpModel::Container => PumpKind::Container,
+        PumpModel::Direct => PumpKind::Direct,
+    });
+    let o = &o;
     let results = run_jobs(map, o)?;
     write_csv(&out.join(format!("{prefix}episodes.csv")), &results)?;
     let summary = summarize(&results, o, o.seeds, map.plant());

@@ -370,12 +370,7 @@ impl Interlocks {
         let load_fits = |pump: &PumpConstants, held_l: Option<f64>| {
             held_l.is_some_and(|l| l + pump.nominal_load_l() <= full_l)
         };
-        let buffer_2_l = inputs
-            .buffer_2_level_pct
-            .get()
-            .flatten()
-            .filter(|pct| pct.is_finite())
-            .map(|pct| pct / 100.0 * plant.buffer_volume_l);
+        let buffer_2_l = plant.buffer_2_l(inputs);
         let buffer_2_has_room = load_fits(&plant.vacuum_pump_1, buffer_2_l)
             || inputs.buffer_2_empty.get() == Some(true);
         let buffer_3_has_room = load_fits(

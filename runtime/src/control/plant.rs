@@ -4,6 +4,7 @@
 //! and by the interlocks (volume reasoning); the learner is never given them.
 
 pub use crate::io_map::{BeltConstants, PlantConstants, PumpConstants, PumpKind};
+use crate::process::ProcessInputs;
 
 impl PumpConstants {
     /// Nominal volume a full cycle moves (L): average rate × conveying time.
@@ -90,5 +91,27 @@ impl PlantConstants {
     /// A mini hopper level (%) as litres.
     pub fn mini_hopper_l(&self, level_pct: f64) -> f64 {
         self.mini_hopper_volume_l * level_pct / 100.0
+    }
+
+    /// Buffer 2's content (L) from its continuous level: `None` when the level is unmapped,
+    /// not good or not finite.
+    pub fn buffer_2_l(&self, inputs: &ProcessInputs) -> Option<f64> {
+        inputs
+            .buffer_2_level_pct
+            .get()
+            .flatten()
+            .filter(|pct| pct.is_finite())
+            .map(|pct| pct / 100.0 * self.buffer_volume_l)
+    }
+
+    /// Dosing buffer 3's content (L) from its scale and the bulk density: `None` when the
+    /// weight is not good or not finite, or the density is not positive.
+    pub fn buffer_3_l(&self, inputs: &ProcessInputs) -> Option<f64> {
+        let density = self.bulk_density_kg_per_l;
+        inputs
+            .buffer_3_weight_kg
+            .get()
+            .filter(|w| w.is_finite() && density > 0.0)
+            .map(|kg| kg / density)
     }
 }

@@ -366,18 +366,8 @@ impl VolumeEstimator {
             spilled += l;
             events += u64::from(e);
         }
-        let density = p.bulk_density_kg_per_l;
-        let buffer_2_l = inputs
-            .buffer_2_level_pct
-            .get()
-            .flatten()
-            .filter(|l| l.is_finite())
-            .map(|pct| pct / 100.0 * p.buffer_volume_l);
-        let buffer_3_l = inputs
-            .buffer_3_weight_kg
-            .get()
-            .filter(|w| w.is_finite() && density > 0.0)
-            .map(|kg| kg / density);
+        let buffer_2_l = p.buffer_2_l(inputs);
+        let buffer_3_l = p.buffer_3_l(inputs);
         let vibration_out_l = if held.vibration_conveyor_on {
             self.hoppers[1].inflow_per_unit * dt
         } else {
