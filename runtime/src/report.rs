@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::control::{DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
 use crate::episode::{ActuatorEnergy, DeviceVolumes, EpisodeRecord};
 use crate::image::OutputError;
-use crate::process::CounterFault;
+use crate::process::{CounterFault, Demoted};
 use crate::stats::Percentiles;
 use crate::timing::RtReport;
 
@@ -184,6 +184,10 @@ pub struct RunReport {
     pub safe_state: SafeState,
     /// Counters whose readings were refused as implausible (`max_rate`), with the first.
     pub counter_faults: Vec<CounterFault>,
+    /// Optional signals demoted for not being good for a whole episode: each read as
+    /// unmapped from its demotion to the end of the run (never restored within a run), with
+    /// what the program does without it ([`crate::process::Fallback`]).
+    pub demoted_signals: Vec<Demoted>,
     /// Real-time settings applied.
     pub realtime: RtReport,
 }

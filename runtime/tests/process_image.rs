@@ -223,3 +223,21 @@ fn a_missing_or_mistyped_signal_is_refused_by_name_and_class() {
         "mistyped.toml: signal \"watchdog_tripped\": the control program needs a bit it reads, found type u16 with access \"read\""
     );
 }
+
+/// Every optional signal says what the program does without it (the text a demoted or an
+/// unmapped one falls back to, printed by `map check`); no other class has such a text.
+#[test]
+fn every_optional_signal_says_what_the_program_does_without_it() {
+    use runtime::process::{Class, SIGNALS};
+    for s in SIGNALS {
+        match s.class {
+            Class::Optional => {
+                let without = s.without().unwrap_or_default();
+                assert!(!without.is_empty(), "{}: no \"Unmapped: \" text", s.name);
+                assert!(!s.adds().is_empty(), "{}: says nothing it adds", s.name);
+                assert!(!s.adds().contains("Unmapped"), "{}", s.name);
+            }
+            _ => assert_eq!(s.without(), None, "{}", s.name),
+        }
+    }
+}

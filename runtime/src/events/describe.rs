@@ -227,6 +227,17 @@ impl Describer {
                     fault.describe(&self.map)
                 ),
             ),
+            Event::SignalDemoted { demoted: d } => (
+                Severity::Warning,
+                format!(
+                    "signal \"{}\" (optional) not good for {:.2} s of plant time since {:.2} s: from scan {} on it is read as unmapped for the rest of the run — {}",
+                    d.signal,
+                    d.demoted_at_s - d.not_good_since_s,
+                    d.not_good_since_s,
+                    d.scan,
+                    d.without
+                ),
+            ),
             Event::SafeState { state, request } => {
                 if state.is_confirmed() {
                     (

@@ -6,7 +6,8 @@
 //! watchdog tripped or cleared, the first trip of each interlock, the device's plant clock
 //! diverging from the steps it confirmed, each discrepancy alarm (an actuator whose feedback
 //! disagrees with its command), the first implausible reading of each counter (with the
-//! word-order hint), the final safe-state write. So the scan's [`Monitor`]
+//! word-order hint), each optional signal demoted for never being good (read as unmapped
+//! from then on), the final safe-state write. So the scan's [`Monitor`]
 //! compares each scan with the one before and, on a change,
 //! pushes a small `Copy` [`Event`] into a bounded queue made up front ([`channel`]: a std
 //! `sync_channel`, whose buffer is allocated when it is created; [`EventSender::send`] is a
@@ -32,7 +33,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError
 use std::time::Duration;
 
 use crate::control::{Actuator, Disagreement, InterlockId};
-use crate::process::CounterImplausible;
+use crate::process::{CounterImplausible, Demoted};
 use crate::report::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportError};
 
@@ -162,6 +163,12 @@ pub enum Event {
         scan: u64,
         /// The refused reading.
         fault: CounterImplausible,
+    },
+    /// A mapped optional signal was not good for a whole episode: from this scan on it is
+    /// read as unmapped, for the rest of the run ([`crate::process::Fallback`]).
+    SignalDemoted {
+        /// The signal and what the program does without it.
+        demoted: Demoted,
     },
     /// The safe state written when the loop ended.
     SafeState {

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use crate::control::{Actuator, Discrepancies, DiscrepancyAlarms, InterlockId, InterlockTrips};
-use crate::process::CounterImplausible;
+use crate::process::{CounterImplausible, Demoted};
 use crate::report::{PlantClockFault, SafeState};
 use crate::transport::{ConnectFailure, TransportCounters};
 
@@ -199,6 +199,11 @@ impl Monitor {
     /// Queue a counter's first implausible reading (the check reports each counter once).
     pub fn counter_implausible(&mut self, scan: u64, fault: CounterImplausible) {
         self.sender.send(Event::CounterImplausible { scan, fault });
+    }
+
+    /// Queue an optional signal's demotion (the fallback reports each signal once).
+    pub fn signal_demoted(&mut self, demoted: Demoted) {
+        self.sender.send(Event::SignalDemoted { demoted });
     }
 
     /// Queue the device's plant clock diverging (`fatal`: past the bound).

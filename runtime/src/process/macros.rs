@@ -74,6 +74,10 @@ macro_rules! process_image {
         $(image_parts!(@check $field $class $($absent)?);)*
         $($(image_parts!(@check $member $mclass $($mabsent)?);)*)*
 
+        /// The input fields of [`ProcessInputs`] outside the counter groups: the first
+        /// entries of [`SIGNALS`], in description order.
+        const INPUT_FIELDS: usize = [$(stringify!($field)),*].len();
+
         /// Every signal of the process image, in description order: inputs, counter groups,
         /// outputs.
         pub const SIGNALS: &[SignalSpec] = &[
@@ -129,6 +133,12 @@ macro_rules! process_image {
                     $(&& self.$group.good)*
             }
 
+            /// The quality of each input field outside the counter groups, by its index in
+            /// [`SIGNALS`].
+            fn field_goods(&self) -> [bool; INPUT_FIELDS] {
+                [$(self.$field.good),*]
+            }
+
             /// Mark every input not good. A comm-lost scan trusts nothing it read, not even
             /// a request answered before the link failed: the interlocks then force every
             /// actuator off and the decision period is not good.
@@ -172,6 +182,15 @@ macro_rules! process_image {
                             stepping),)*
                     },
                 })
+            }
+
+            /// Read the input field of index `index` in [`SIGNALS`] as unmapped from now
+            /// on (its `else` value, good, or not good); any other index does nothing.
+            fn unbind_field(&mut self, index: usize) {
+                let slots: [&mut Option<Input>; INPUT_FIELDS] = [$(&mut self.inputs.$field),*];
+                if let Some(slot) = slots.into_iter().nth(index) {
+                    *slot = None;
+                }
             }
 
             /// Decode the process inputs from `image` (an image of the bound map). No

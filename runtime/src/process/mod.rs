@@ -22,7 +22,8 @@
 //! - **required**: the control program cannot run without it; a map without it is refused.
 //! - **optional**: used when mapped. Unmapped, it reads as the value after `else` (which an
 //!   optional signal must have: the description does not compile without it), good: what
-//!   the program assumes without the signal. A signal with no such value takes a kind whose
+//!   the program assumes without the signal. Its doc says what it adds when mapped and ends
+//!   with "Unmapped: " and what the program does without it ([`SignalSpec::without`]). A signal with no such value takes a kind whose
 //!   value can say "unavailable".
 //! - **reported**: only reported (evaluation), never a reason to distrust a scan: its quality
 //!   is left out of [`ProcessInputs::all_good`] and of its group's flag. Unmapped, it reads as
@@ -34,6 +35,10 @@
 //! are checked for plausibility every scan before decoding ([`CounterCheck`]: an implausible
 //! reading is marked Bad, with a word-order hint).
 //!
+//! Fallback: a mapped optional signal that is not good for a whole episode is demoted and
+//! read as unmapped for the rest of the run ([`Fallback`]), so that one stuck Bad does not
+//! keep every scan not good; a required signal never is.
+//!
 //! Quality: an input's `good` is true only when its tag is Good (and, for a number, finite);
 //! a counter group is good when every member that the control program uses is. On comm loss
 //! the scan distrusts every input, whatever it read ([`ProcessInputs::distrust`]).
@@ -44,6 +49,7 @@
 #[macro_use]
 mod macros;
 mod bind;
+mod fallback;
 pub mod kind;
 mod plausible;
 mod signal;
@@ -54,6 +60,7 @@ use crate::image::Image;
 use crate::io_map::{Access, IoMap, Kind, Required};
 pub use bind::BindError;
 use bind::{Input, find, input, need, read};
+pub use fallback::{Demoted, Fallback};
 pub use plausible::{CounterCheck, CounterFault, CounterImplausible};
 pub use signal::{BitOutput, Class, Counter, NumberOutput, Signal, SignalKind, SignalSpec};
 
@@ -82,30 +89,39 @@ process_image! {
         mini_hopper_1_level_pct: Number = "mini_hopper_1_level", Required;
         /// Mini hopper 2 level (%).
         mini_hopper_2_level_pct: Number = "mini_hopper_2_level", Required;
-        /// Buffer 1 level (%). Unmapped: unavailable (the buffer's switches tell enough).
+        /// Buffer 1 level (%), offered to the controllers (none of the built-in ones reads
+        /// it). Unmapped: unavailable; the buffer's switches tell enough.
         buffer_1_level_pct: MaybeNumber = "buffer_1_level", Optional else None;
-        /// Buffer 2 level (%). Unmapped: unavailable (the buffer's switches tell enough);
-        /// mapped, it adds the learner's `module-flow` reward term of buffer 2 and lets a direct
-        /// vacuum pump 1 start again as soon as a load fits (else: at the empty switch).
+        /// Buffer 2 level (%). Mapped, it adds the learner's `module-flow` reward term of
+        /// buffer 2 and lets a direct vacuum pump 1 start again as soon as a load fits.
+        /// Unmapped: unavailable; a direct vacuum pump 1 starts again at buffer 2's empty
+        /// switch.
         buffer_2_level_pct: MaybeNumber = "buffer_2_level", Optional else None;
         /// Dosing buffer 3 weight (kg).
         buffer_3_weight_kg: Number = "buffer_3_weight", Required;
         /// The device's heartbeat watchdog has tripped (its actuators are forced off).
-        /// Unmapped: never tripped.
+        /// Mapped, the control program mirrors a trip (every actuator commanded off) and the
+        /// run's events tell it. Unmapped: taken as never tripped; the device's own watchdog
+        /// still acts, unseen.
         watchdog_tripped: Bit, Optional else false;
         /// The device's own plant clock (s), compared with the scan's confirmed plant time.
         device_plant_time_s: Number = "plant_time", Reported;
-        /// Belt conveyor running (feedback). Unmapped: no feedback, not monitored.
+        /// Belt conveyor running (feedback). Mapped, it adds the actuator's discrepancy
+        /// monitor. Unmapped: no feedback, not monitored.
         belt_conveyor_running: Feedback, Optional else None;
-        /// Vacuum pump 1 running (feedback). Unmapped: no feedback, not monitored.
+        /// Vacuum pump 1 running (feedback). Mapped, it adds the actuator's discrepancy
+        /// monitor. Unmapped: no feedback, not monitored.
         vacuum_pump_1_running: Feedback, Optional else None;
-        /// Vibration conveyor running (feedback). Unmapped: no feedback, not monitored.
+        /// Vibration conveyor running (feedback). Mapped, it adds the actuator's discrepancy
+        /// monitor. Unmapped: no feedback, not monitored.
         vibration_conveyor_running: Feedback, Optional else None;
-        /// Vacuum pump 2 running (feedback). Unmapped: no feedback, not monitored.
+        /// Vacuum pump 2 running (feedback). Mapped, it adds the actuator's discrepancy
+        /// monitor. Unmapped: no feedback, not monitored.
         vacuum_pump_2_running: Feedback, Optional else None;
-        /// Rotary feeder speed (rpm): whether there is demand, and how the feeder's rate
-        /// changes while the dosing scale cannot measure it ([`crate::control::volumes`]).
-        /// Unmapped: NaN (unknown), the rate then held as last measured.
+        /// Rotary feeder speed (rpm). Mapped, it tells whether there is demand, and how the
+        /// feeder's rate changes while the dosing scale cannot measure it
+        /// ([`crate::control::volumes`]). Unmapped: NaN (unknown), the rate then held as last
+        /// measured.
         rotary_feeder_speed_rpm: Number = "rotary_feeder_speed", Optional else f64::NAN;
         /// Volume delivered by the rotary feeder, as the device counts it. Evaluation only:
         /// a simulator's truth, no plant meters it; the runtime measures its own

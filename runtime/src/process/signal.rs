@@ -132,6 +132,9 @@ impl SignalKind {
     }
 }
 
+/// Where a signal's doc says what the program does without it.
+const UNMAPPED: &str = "Unmapped: ";
+
 /// One signal of the process image, as described.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SignalSpec {
@@ -162,6 +165,20 @@ impl SignalSpec {
     /// Its doc, as written in the description.
     pub fn doc(&self) -> &'static str {
         self.doc.trim()
+    }
+
+    /// What the program does without it: the doc's text after "Unmapped: " (every optional
+    /// signal's doc ends with it), None when the doc has none.
+    pub fn without(&self) -> Option<&'static str> {
+        self.doc().split_once(UNMAPPED).map(|(_, w)| w.trim())
+    }
+
+    /// What it is and what it adds to the program when mapped: the doc before its
+    /// "Unmapped: " text.
+    pub fn adds(&self) -> &'static str {
+        self.doc()
+            .split_once(UNMAPPED)
+            .map_or(self.doc(), |(a, _)| a.trim())
     }
 }
 

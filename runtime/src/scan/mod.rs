@@ -35,7 +35,8 @@
 //! Events: with a [`crate::events::Monitor`] attached ([`Scanner::attach_monitor`]) each
 //! scan compares its link, failed requests, the device's watchdog and the interlocks' trips
 //! with the scan before and queues a `Copy` event on a change, and each counter's first
-//! implausible reading (no allocation, no logging);
+//! implausible reading and each optional signal demoted for never being good
+//! ([`crate::process::Fallback`]; no allocation, no logging);
 //! the report counts good scans, scans with a failed request and the failures by kind.
 //!
 //! End of a run: every output is commanded off and written once; whether the device
@@ -57,7 +58,7 @@ use crate::events::{Monitor, Observation, Phase, RequestFailure};
 use crate::image::{Image, OutputError};
 use crate::io_map::{IoMap, SignalId};
 use crate::plan::PlanError;
-use crate::process::{BindError, Binding, CounterCheck, NumberOutput};
+use crate::process::{BindError, Binding, CounterCheck, Fallback, NumberOutput};
 use crate::stats::CycleStats;
 use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
 use crate::transport::{Transport, TransportError};
@@ -214,6 +215,7 @@ pub struct Scanner<C> {
     image: Image,
     binding: Binding,
     counter_check: CounterCheck,
+    fallback: Fallback,
     /// The step register, written before each read by a clock that steps the device.
     step: Option<NumberOutput>,
     program: ControlProgram<C>,
@@ -263,6 +265,7 @@ impl<C: Controller> Scanner<C> {
             0
         };
         let binding = Binding::bind(map, config.clock.steps())?;
+        let fallback = Fallback::new(map, config.episode_s, controller.needs());
         if let Some(&signal) = controller.needs().iter().find(|n| map.signal(n).is_none()) {
             return Err(ScanError::ControllerNeeds {
                 file: map.file().to_owned(),
@@ -287,6 +290,7 @@ impl<C: Controller> Scanner<C> {
             image,
             binding,
             counter_check: CounterCheck::new(map),
+            fallback,
             step: mapped_step.filter(|_| config.clock.steps()),
             program,
             account: EpisodeAccount::new(config.episode_s, config.control.reward),
@@ -345,7 +349,8 @@ impl<C: Controller> Scanner<C> {
         }
         failure = failure.or(failed(Phase::Read, read.first_failed, read.first_error));
         let t_read = timing::now_ns();
-        // 3. refuse implausible counters, decode, 4.–5. control program and interlocks.
+        // 3. refuse implausible counters, decode (demoting optional signals never good),
+        // 4.–5. control program and interlocks.
         let (scan, monitor) = (self.counters.scans, &mut self.monitor);
         self.counter_check.check(&mut self.image, now_s, |fault| {
             if let Some(m) = monitor {
@@ -353,6 +358,17 @@ impl<C: Controller> Scanner<C> {
             }
         });
         let mut inputs = self.binding.decode(&self.image);
+        // An optional signal not good for a whole episode is read as unmapped from now on.
+        let demoted =
+            self.fallback
+                .observe(&inputs, comm_lost, scan, now_s, &mut self.binding, |d| {
+                    if let Some(m) = monitor {
+                        m.signal_demoted(d);
+                    }
+                });
+        if demoted {
+            inputs = self.binding.decode(&self.image);
+        }
         if comm_lost {
             inputs.distrust();
         }
@@ -639,6 +655,7 @@ impl<C: Controller> Scanner<C> {
             episode_records: self.episode_log.clone(),
             safe_state: self.safe_state,
             counter_faults: self.counter_check.faults(),
+            demoted_signals: self.fallback.demoted(),
             realtime,
         }
     }
