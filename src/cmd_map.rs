@@ -8,14 +8,16 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::Subcommand;
 use runtime::io_map::{IoMap, plant_listing, register_table, register_table_csv};
-use runtime::process::{Class, SIGNALS, SignalKind};
+use runtime::process::{Class, SIGNALS, SignalKind, SignalSpec};
 
 /// Subcommands of `ecoscan map`.
 #[derive(Debug, Subcommand)]
 pub enum MapCommand {
     /// Validate FILE against the schema and the control program's needs; exit non-zero
     /// with every error (file, line, key) when it is not valid, else print the plant the
-    /// control program will know (`[plant]`, defaults filled in, with units).
+    /// control program will know (`[plant]`, defaults filled in, with units) and its signals
+    /// by class: each optional one mapped with what it adds, or unmapped with what the
+    /// program does without it.
     Check {
         /// The io_map.toml to check.
         file: PathBuf,
@@ -46,6 +48,7 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
                 map.device().socket_addr()
             );
             print!("{}", plant_listing(map.plant()));
+            print!("{}", class_listing(&map));
         }
         MapCommand::Table { file, csv } => {
             let map = load(&file)?;
@@ -114,6 +117,71 @@ pub fn signal_table() -> String {
     for row in &rows {
         out.push_str(&line(row.each_ref().map(String::as_str)));
     }
+    out
+}
+
+/// What the control program gets from `map`, by class: the required signals (all there,
+/// or the map was refused), each optional signal mapped with what it adds and each unmapped
+/// with what the program does without it, the reported (evaluation only) and lockstep
+/// signals mapped and not.
+pub fn class_listing(map: &IoMap) -> String {
+    let mapped = |s: &&SignalSpec| map.signal(s.name).is_some();
+    let of = |class: Class| SIGNALS.iter().filter(move |s| s.class == class);
+    let names = |class: Class, want: bool| {
+        let list: Vec<&str> = of(class)
+            .filter(|s| mapped(s) == want)
+            .map(|s| s.name)
+            .collect();
+        if list.is_empty() {
+            "none".to_owned()
+        } else {
+            list.join(", ")
+        }
+    };
+    let one_line = |text: &str| text.split_whitespace().collect::<Vec<_>>().join(" ");
+    let mut out = String::from("\nsignals of the control program:\n");
+    out.push_str(&format!(
+        "required: {} of {} mapped (a map without one is refused)\n",
+        of(Class::Required).filter(mapped).count(),
+        of(Class::Required).count()
+    ));
+    let optional: Vec<&SignalSpec> = of(Class::Optional).collect();
+    let width = optional.iter().map(|s| s.name.len()).max().unwrap_or(0);
+    for (want, heading) in [
+        (true, "optional, mapped (what each adds):"),
+        (
+            false,
+            "optional, not mapped (what the program does without it):",
+        ),
+    ] {
+        out.push_str(heading);
+        out.push('\n');
+        let rows: Vec<_> = optional.iter().filter(|s| mapped(s) == want).collect();
+        if rows.is_empty() {
+            out.push_str("  none\n");
+        }
+        for s in rows {
+            let text = if want {
+                s.adds()
+            } else {
+                s.without().unwrap_or_default()
+            };
+            out.push_str(&format!("  {:width$}  {}\n", s.name, one_line(text)));
+        }
+    }
+    out.push_str(&format!(
+        "reported (evaluation only, never a reason to distrust a scan): mapped {}; not mapped {}\n",
+        names(Class::Reported, true),
+        names(Class::Reported, false)
+    ));
+    out.push_str(&format!(
+        "lockstep (needed by --clock lockstep): mapped {}; not mapped {}\n",
+        names(Class::Lockstep, true),
+        names(Class::Lockstep, false)
+    ));
+    out.push_str(
+        "a mapped optional signal not good for a whole episode is read as unmapped for the rest of the run, and reported\n",
+    );
     out
 }
 

@@ -89,3 +89,79 @@ fn readme_lists_the_control_programs_signals_and_the_status_bits() {
         assert!(readme.contains(&row), "README lacks {row}");
     }
 }
+
+/// `map check` prints the control program's signals by class for the map it checks: every
+/// optional signal mapped with what it adds, or not mapped with what the program does
+/// without it; and a map without a required signal is refused naming it and its class.
+#[test]
+fn map_check_tells_what_each_optional_signal_adds_and_what_is_done_without_it() {
+    let out = ecoscan(&["map", "check", "io_map.toml"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    let full = stdout
+        .split_once("optional, mapped (what each adds):\n")
+        .and_then(|(_, rest)| rest.split_once("optional, not mapped"))
+        .map(|(mapped, _)| mapped)
+        .unwrap_or_else(|| panic!("no optional section in\n{stdout}"));
+    assert!(
+        full.lines()
+            .any(|l| l.starts_with("  belt_conveyor_running ")
+                && l.ends_with("Mapped, it adds the actuator's discrepancy monitor.")),
+        "{full}"
+    );
+    assert!(
+        stdout.contains("optional, not mapped (what the program does without it):\n  none\n"),
+        "{stdout}"
+    );
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l == "required: 25 of 25 mapped (a map without one is refused)"),
+        "{stdout}"
+    );
+
+    let dir = std::env::temp_dir().join(format!("ecoscan-map-classes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("io_map.toml"),
+    )
+    .expect("map");
+    let without = |text: &str, name: &str| {
+        let start = text
+            .find(&format!("[[signal]]\nname = \"{name}\"\n"))
+            .unwrap_or_else(|| panic!("{name}"));
+        let end = start + 1 + text[start + 1..].find("[[signal]]").expect("next");
+        format!("{}{}", &text[..start], &text[end..])
+    };
+    let no_feedback = without(&text, "belt_conveyor_running");
+    let file = dir.join("no_feedback.toml");
+    std::fs::write(&file, &no_feedback).expect("write");
+    let out = ecoscan(&["map", "check", file.to_str().expect("utf-8 path")]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    let (mapped, unmapped) = stdout
+        .split_once("optional, not mapped (what the program does without it):\n")
+        .expect("the unmapped section");
+    assert!(!mapped.contains("belt_conveyor_running"), "{mapped}");
+    assert!(
+        unmapped
+            .lines()
+            .any(|l| l.starts_with("  belt_conveyor_running ")
+                && l.ends_with("no feedback, not monitored.")),
+        "{unmapped}"
+    );
+
+    let no_switch = without(&text, "buffer_2_full");
+    let file = dir.join("no_switch.toml");
+    std::fs::write(&file, &no_switch).expect("write");
+    let out = ecoscan(&["map", "check", file.to_str().expect("utf-8 path")]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains(
+            "signal \"buffer_2_full\": not in the map (class required); the control program needs a bit it reads"
+        ),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).expect("remove the temp dir");
+}

@@ -221,7 +221,7 @@ fn missing_and_mismatched_required_signals_are_named() {
     let cases: &[(Required<'_>, &str)] = &[
         (
             Required::number_out("belt_conveyor_speed_setpoint"),
-            r#"valid.toml: signal "belt_conveyor_speed_setpoint": not in the map; the control program needs a number it writes"#,
+            r#"valid.toml: signal "belt_conveyor_speed_setpoint": not in the map (class required); the control program needs a number it writes"#,
         ),
         (
             Required::number_in("buffer_2_empty"),

@@ -208,7 +208,7 @@ fn a_missing_or_mistyped_signal_is_refused_by_name_and_class() {
     let e = Binding::bind(&no_step, true).map(|_| ()).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "no_step.toml: signal \"step\" is required by the lockstep and virtual clocks but not in the map"
+        "no_step.toml: signal \"step\" (class lockstep) is required by the lockstep and virtual clocks but not in the map"
     );
     // Loaded without any required list, a map can hold an optional signal of another kind.
     let mistyped = text.replace(

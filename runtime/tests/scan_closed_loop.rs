@@ -618,7 +618,7 @@ fn a_scanner_refuses_a_map_or_config_it_cannot_run() {
     ) {
         Err(e) => assert_eq!(
             e.to_string(),
-            "no_heartbeat.toml: signal \"heartbeat\" is required by the control program but not in the map"
+            "no_heartbeat.toml: signal \"heartbeat\" (class required) is required by the control program but not in the map"
         ),
         Ok(_) => panic!("accepted a map without heartbeat"),
     }

@@ -208,8 +208,13 @@ pub enum MapErrorKind {
     #[error("{0} is read-only (Modbus spec 4.3); access must be \"read\"")]
     WriteToReadOnly(Table),
     /// A signal the control program needs is absent.
-    #[error("not in the map; the control program needs {0}")]
-    RequiredMissing(String),
+    #[error("not in the map (class {class}); the control program needs {need}")]
+    RequiredMissing {
+        /// What the program needs.
+        need: String,
+        /// The signal's class.
+        class: String,
+    },
     /// A required signal has the wrong kind (bit vs. number).
     #[error("the control program needs {need}, found type {found}")]
     RequiredWrongKind {

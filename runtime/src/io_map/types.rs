@@ -315,6 +315,9 @@ pub struct Required<'a> {
     pub kind: Kind,
     /// Whether the program reads or writes it.
     pub access: Access,
+    /// Its class in the control program's description, named in the error when it is
+    /// missing ("required" from the constructors below).
+    pub class: &'a str,
 }
 
 impl<'a> Required<'a> {
@@ -324,6 +327,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Bit,
             access: Access::Read,
+            class: "required",
         }
     }
     /// A bit the program writes.
@@ -332,6 +336,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Bit,
             access: Access::Write,
+            class: "required",
         }
     }
     /// A number the program reads.
@@ -340,6 +345,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Number,
             access: Access::Read,
+            class: "required",
         }
     }
     /// A counter the program reads.
@@ -348,6 +354,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Counter,
             access: Access::Read,
+            class: "required",
         }
     }
     /// A number the program writes.
@@ -356,6 +363,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Number,
             access: Access::Write,
+            class: "required",
         }
     }
 }

@@ -528,7 +528,10 @@ impl<'a> Validator<'a> {
             let subject = signal_subject(need.name);
             let Some((sig, lines)) = names.get(need.name).map(|&i| &signals[i]) else {
                 // No line: the signal is nowhere in the file (the message names the file).
-                let kind = MapErrorKind::RequiredMissing(need.to_string());
+                let kind = MapErrorKind::RequiredMissing {
+                    need: need.to_string(),
+                    class: need.class.to_owned(),
+                };
                 self.push(0, &subject, "", kind);
                 continue;
             };

@@ -10,7 +10,7 @@ use crate::io_map::{Access, DataType, IoMap, Required, SignalId};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BindError {
     /// A signal its class requires is not in the map.
-    #[error("{file}: signal \"{name}\" is required by {} but not in the map", .class.needed_by())]
+    #[error("{file}: signal \"{name}\" (class {}) is required by {} but not in the map", .class.name(), .class.needed_by())]
     Missing {
         /// The map's file.
         file: String,

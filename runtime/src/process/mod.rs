@@ -211,6 +211,7 @@ const fn required_list<const N: usize>(stepping: bool) -> [Required<'static>; N]
         name: "",
         kind: Kind::Bit,
         access: Access::Read,
+        class: "",
     }; N];
     let (mut i, mut k) = (0, 0);
     while i < SIGNALS.len() {

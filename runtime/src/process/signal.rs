@@ -159,6 +159,7 @@ impl SignalSpec {
             name: self.name,
             kind: self.kind.io_kind(),
             access: self.access,
+            class: self.class.name(),
         }
     }
 
