@@ -3,10 +3,10 @@
 //! reported once (one event, one report entry) and read as unmapped for the rest of the run,
 //! so the scans are good again, the learner learns and a demoted running feedback is no
 //! longer under a discrepancy check. Not good for less than an episode it is kept; a required
-//! signal is never demoted; the scans, the demoting one included, allocate nothing.
+//! signal, or an optional one the controller as configured needs, is never demoted; the scans, the demoting one included, allocate nothing.
 //!
 //! On the in-memory register bank with the repository's `io_map.toml`, in which the signal
-//! under test is moved to a discrete input the device does not have: its read is refused with
+//! under test is moved to an address the device does not have: its read is refused with
 //! IllegalDataAddress (Modbus Application Protocol Specification V1.1b3 section 7, code
 //! 0x02), so its tag is Bad on every scan while the rest of the map reads good. This test
 //! binary's counting allocator is its only `unsafe`: it forwards to the system allocator.
@@ -14,7 +14,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use runtime::control::learned::{Learned, LearnedConfig};
+use runtime::control::learned::{Learned, LearnedConfig, LearnedReward, RewardChoice};
 use runtime::control::{Actuator, Controller, Rule, RuleConfig};
 use runtime::events::{self, Describer, Event, EventReceiver, LiveStatus, Monitor, Received};
 use runtime::io_map::IoMap;
@@ -34,7 +34,7 @@ const MOVED_TO: u16 = 1000;
 /// Scans of 10 ms in the default 15 s episode.
 const EPISODE_SCANS: u64 = 1500;
 
-/// The default map with `signal` moved to discrete input [`MOVED_TO`].
+/// The default map with `signal` moved to address [`MOVED_TO`] of its table.
 fn map_with_moved(signal: &str) -> IoMap {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -43,7 +43,6 @@ fn map_with_moved(signal: &str) -> IoMap {
         .unwrap_or_else(|| panic!("{signal} in the map"));
     let end = start + text[start..].find("[[signal]]").expect("a next signal");
     let block = &text[start..end];
-    assert!(block.contains("table = \"discrete_input\""), "{block}");
     let line = block
         .lines()
         .find(|l| l.starts_with("address = "))
@@ -53,15 +52,16 @@ fn map_with_moved(signal: &str) -> IoMap {
     IoMap::parse("moved.toml", &text, required_signals(true)).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Banks for `map`: one that answers every signal, and one whose discrete inputs end before
+/// Banks for `map`: one that answers every signal, and one whose tables end before
 /// [`MOVED_TO`] (the moved signal's read is refused).
 fn banks(map: &IoMap) -> (MemoryBank, MemoryBank) {
     let good = MemoryBank::for_map(map);
+    let cut = |len: usize| len.min(usize::from(MOVED_TO));
     let short = MemoryBank::new(
-        good.coils().len(),
-        usize::from(MOVED_TO),
-        good.input_registers().len(),
-        good.holding_registers().len(),
+        cut(good.coils().len()),
+        cut(good.discrete_inputs().len()),
+        cut(good.input_registers().len()),
+        cut(good.holding_registers().len()),
     );
     (good, short)
 }
@@ -265,5 +265,36 @@ fn scans_that_watch_and_demote_allocate_nothing() {
         "allocations in {} scans with a demotion",
         EPISODE_SCANS + 100
     );
+    assert_eq!(demotions(&rx).len(), 1);
+}
+
+#[test]
+fn an_optional_signal_the_controller_needs_is_never_demoted() {
+    // The learner's `module-flow` reward reads buffer 2's level: it has nothing to fall
+    // back to, so its scans stay not good and nothing is learned.
+    let map = map_with_moved("buffer_2_level");
+    let (_, mut short_bank) = banks(&map);
+    let config = LearnedConfig {
+        reward: LearnedReward {
+            kind: RewardChoice::ModuleFlow,
+            ..LearnedReward::default()
+        },
+        ..LearnedConfig::default()
+    };
+    let module_flow = Learned::new(config, 5).expect("valid");
+    assert_eq!(module_flow.needs(), ["buffer_2_level"]);
+    let mut s = scanner(&map, module_flow);
+    let rx = with_monitor(&mut s);
+    let mut k = 0;
+    assert_eq!(scans(&mut s, &mut short_bank, &mut k, 3 * EPISODE_SCANS), 0);
+    assert!(demotions(&rx).is_empty());
+    assert!(report(&s, &short_bank).demoted_signals.is_empty());
+    assert_eq!(s.program().controller().counters().updates, 0);
+
+    // The default learner does not need it: demoted after an episode.
+    let mut s = scanner(&map, learner());
+    let rx = with_monitor(&mut s);
+    let mut k = 0;
+    scans(&mut s, &mut short_bank, &mut k, EPISODE_SCANS + 1);
     assert_eq!(demotions(&rx).len(), 1);
 }
