@@ -290,11 +290,8 @@ fn print_summary(r: &RunReport) {
             alarms.join(", ")
         );
     }
-    for d in &r.demoted_signals {
-        println!(
-            "  optional signal {} not good for an episode since {:.2} s: read as unmapped from {:.2} s to the end of the run ({})",
-            d.signal, d.not_good_since_s, d.demoted_at_s, d.without
-        );
+    for demoted in &r.demoted_signals {
+        println!("  {demoted}");
     }
     if r.events_dropped > 0 {
         println!("  events dropped (queue full): {}", r.events_dropped);

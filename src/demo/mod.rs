@@ -492,6 +492,9 @@ fn lockstep_phase(
     for fault in &report.counter_faults {
         eprintln!("{name}: WARNING: {fault}");
     }
+    for demoted in &report.demoted_signals {
+        eprintln!("{name}: WARNING: {demoted}");
+    }
     drop(sim);
     let unseen_kj = Stock::pump_containers_full(&plant).embodied_kj(&values);
     let records = &report.episode_records;

@@ -29,6 +29,8 @@
 //! Guarantees: [`Fallback::observe`] allocates nothing, logs nothing and never panics; the
 //! list of demotions is built only when asked ([`Fallback::demoted`], after the run).
 
+use std::fmt;
+
 use serde::Serialize;
 
 use super::{Binding, Class, INPUT_FIELDS, ProcessInputs, SIGNALS, SignalSpec};
@@ -37,7 +39,8 @@ use crate::io_map::IoMap;
 /// Tolerance on the episode span, for plant times that are sums of scan cycles (s).
 const SPAN_TOLERANCE_S: f64 = 1e-9;
 
-/// One demoted optional signal: plain, `Copy` data for the run's event and report.
+/// One demoted optional signal: plain, `Copy` data for the run's event and report; its
+/// [`fmt::Display`] is the line of the run's summary.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Demoted {
     /// The signal's io_map name.
@@ -53,6 +56,16 @@ pub struct Demoted {
     /// What the program does without it, for the rest of the run (the description's
     /// "Unmapped:" text).
     pub without: &'static str,
+}
+
+impl fmt::Display for Demoted {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "optional signal {} not good for an episode since {:.2} s: read as unmapped from {:.2} s to the end of the run ({})",
+            self.signal, self.not_good_since_s, self.demoted_at_s, self.without
+        )
+    }
 }
 
 /// One watched signal.
