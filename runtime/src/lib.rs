@@ -17,7 +17,8 @@
 //!   through the plan.
 //! - [`process`]: the control program's process image, described once: every signal it
 //!   requires, can use or only reports; decoding of the image into
-//!   [`process::ProcessInputs`] and typed output handles.
+//!   [`process::ProcessInputs`] and typed output handles; an optional signal never good for
+//!   an episode read as unmapped from then on ([`process::Fallback`]).
 //! - [`control`]: the control program as pure logic over the process inputs: controllers
 //!   ([`control::ControllerKind`]), pump sequences, interlocks, feedback monitoring
 //!   ([`control::discrepancy`]: actuators that do not obey their command).

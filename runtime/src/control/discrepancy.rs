@@ -1,7 +1,8 @@
 //! Feedback monitoring: actuators that do not obey their command.
 //!
 //! An actuator with a mapped running feedback (the process image's `*_running` signals,
-//! optional; unmapped: not monitored) is compared every scan with the command written the
+//! optional; unmapped, or demoted for never being good ([`crate::process::Fallback`]): not
+//! monitored) is compared every scan with the command written the
 //! scan before (the feedback read now is the answer to that command). A disagreement — a
 //! commanded-off actuator that runs ([`Disagreement::RunsWhenOff`]) or a commanded-on one
 //! that does not ([`Disagreement::StoppedWhenOn`]) — that lasts the discrepancy time
