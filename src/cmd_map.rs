@@ -8,16 +8,16 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::Subcommand;
 use runtime::io_map::{IoMap, plant_listing, register_table, register_table_csv};
-use runtime::process::{Class, SIGNALS, SignalKind, SignalSpec};
+use runtime::process::{Binding, Class, SIGNALS, SignalKind, SignalSpec};
 
 /// Subcommands of `ecoscan map`.
 #[derive(Debug, Subcommand)]
 pub enum MapCommand {
     /// Validate FILE against the schema and the control program's needs; exit non-zero
-    /// with every error (file, line, key) when it is not valid, else print the plant the
-    /// control program will know (`[plant]`, defaults filled in, with units) and its signals
-    /// by class: each optional one mapped with what it adds, or unmapped with what the
-    /// program does without it.
+    /// with every error (file, line, key) when it is not valid, else print how it meters
+    /// energy and air, the plant the control program will know (`[plant]`, defaults
+    /// filled in, with units) and its signals by class: each optional one mapped with what
+    /// it adds, or unmapped with what the program does without it.
     Check {
         /// The io_map.toml to check.
         file: PathBuf,
@@ -41,13 +41,38 @@ pub fn run(cmd: MapCommand) -> anyhow::Result<()> {
     match cmd {
         MapCommand::Check { file } => {
             let map = load(&file)?;
-            println!(
-                "{}: ok, {} signals, device {}",
-                map.file(),
-                map.len(),
-                map.device().socket_addr()
-            );
+            // Binding checks what loading cannot: the metering set, and the kind and
+            // direction of every optional signal that is mapped.
+            let binding = Binding::bind(&map, false).map_err(|e| anyhow!("{e}"))?;
+            if let [device] = map.devices() {
+                println!(
+                    "{}: ok, {} signals, device {}",
+                    map.file(),
+                    map.len(),
+                    device.socket_addr()
+                );
+            } else {
+                println!(
+                    "{}: ok, {} signals, {} devices",
+                    map.file(),
+                    map.len(),
+                    map.devices().len()
+                );
+                for (id, d) in map.device_ids().zip(map.devices()) {
+                    let signals = map.signals().iter().filter(|s| s.device == id).count();
+                    println!(
+                        "device \"{}\": {} unit {}, {signals} signals",
+                        d.name,
+                        d.socket_addr(),
+                        d.unit_id
+                    );
+                }
+            }
+            println!("metering: {}", binding.metering());
             print!("{}", plant_listing(map.plant()));
+            for line in resolution_lines(&map) {
+                println!("{line}");
+            }
             print!("{}", class_listing(&map));
         }
         MapCommand::Table { file, csv } => {
@@ -80,7 +105,7 @@ pub fn signal_table() -> String {
             let declare = match s.kind {
                 SignalKind::Bit => "bool".to_owned(),
                 SignalKind::Number => "number".to_owned(),
-                SignalKind::Counter => "integer counter".to_owned(),
+                SignalKind::Counter => "int or f32 counter".to_owned(),
                 SignalKind::StatusBit(n) => format!("number (bit {n} used)"),
             };
             [
@@ -164,7 +189,9 @@ pub fn class_listing(map: &IoMap) -> String {
             let text = if want {
                 s.adds()
             } else {
-                s.without().unwrap_or_default()
+                s.without().unwrap_or(
+                    "a member of a counter group: the group's metering above says what is done without it",
+                )
             };
             out.push_str(&format!("  {:width$}  {}\n", s.name, one_line(text)));
         }
@@ -183,6 +210,30 @@ pub fn class_listing(map: &IoMap) -> String {
         "a mapped optional signal not good for a whole episode is read as unmapped for the rest of the run, and reported\n",
     );
     out
+}
+
+/// One line per absolute `f32` counter: its resolution at full scale, a warning when that
+/// is coarser than one count ([`runtime::io_map::FloatResolution`]).
+pub fn resolution_lines(map: &IoMap) -> Vec<String> {
+    map.signals()
+        .iter()
+        .filter_map(|s| Some((s, s.float_resolution()?)))
+        .map(|(s, r)| {
+            let u = &s.unit;
+            let head = format!(
+                "signal \"{}\": absolute f32 counter: resolution {} {u} at full scale {} {u}",
+                s.name, r.step, r.full_scale
+            );
+            if r.coarse() {
+                format!(
+                    "warning: {head}, coarser than one count ({} {u}): an f32 holds every count only up to 2^24 counts ({} {u}); rescale the meter or map it as an integer counter",
+                    r.bound, r.exact_up_to
+                )
+            } else {
+                head
+            }
+        })
+        .collect()
 }
 
 /// Load and validate a map with every signal the control program needs.

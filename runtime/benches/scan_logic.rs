@@ -18,7 +18,7 @@ use runtime::transport::MemoryBank;
 fn inputs(k: u32) -> ProcessInputs {
     // Levels sweep so that hysteresis, pump starts and interlocks all take their branches.
     let phase = f64::from(k % 2000) / 2000.0;
-    let counter = |raw: u32| Counter { raw, scale: 0.1 };
+    let counter = |raw: u32| Counter::counts(raw, 0.1);
     ProcessInputs {
         buffer_2_empty: Signal::good(phase < 0.1),
         buffer_2_full: Signal::good(phase > 0.8),
@@ -30,7 +30,7 @@ fn inputs(k: u32) -> ProcessInputs {
         buffer_2_level_pct: Signal::good(Some(100.0 * phase)),
         buffer_3_weight_kg: Signal::good(10.0 * phase),
         meters: Signal::good(MeterCounters {
-            energy_total: counter(k.wrapping_mul(97)),
+            energy_total: Some(counter(k.wrapping_mul(97))),
             ..MeterCounters::default()
         }),
         ..ProcessInputs::good_default()

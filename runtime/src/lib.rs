@@ -12,7 +12,7 @@
 //!   and the plant's constants (`[plant]`, [`io_map::PlantConstants`]), validated with
 //!   file:line:key errors.
 //! - [`plan`]: the map's signals coalesced into the fewest requests per scan, within the
-//!   Modbus spec's quantity limits.
+//!   Modbus spec's quantity limits, per device (a map may declare several).
 //! - [`image`]: the I/O image, a tag (value, raw, quality, time) per signal, exchanged
 //!   through the plan.
 //! - [`process`]: the control program's process image, described once: every signal it
@@ -22,6 +22,8 @@
 //! - [`control`]: the control program as pure logic over the process inputs: controllers
 //!   ([`control::ControllerKind`]), pump sequences, interlocks, feedback monitoring
 //!   ([`control::discrepancy`]: actuators that do not obey their command).
+//! - [`metering`]: which energy and air meters a map has (per drive or per module), and the
+//!   split of a module meter between the drives it serves.
 //! - [`episode`]: the run's account from the device's energy meters and the volumes the
 //!   control program measured (run totals, episodes of 15 s of plant time) and the reward of
 //!   eq. 35.
@@ -45,7 +47,8 @@
 //! ```text
 //! deadline (timing) -> [stepping clock: write `step`] -> read requests (plan, transport)
 //!   -> image: tags with quality -> process::Binding::decode -> ProcessInputs
-//!   -> [comm lost: ProcessInputs::distrust]
+//!   -> [comm lost (every device): ProcessInputs::distrust; one of several: its tags only]
+//!   -> [metered per module: metering::ModuleSplit, the pumps' shares of their modules]
 //!   -> control::ControlProgram: controller every K scans -> sequence -> interlocks
 //!   -> Commands -> typed outputs + heartbeat -> write requests -> device
 //!   (and: energy meters + control::volumes estimates -> episode::EpisodeAccount -> episode
@@ -65,6 +68,7 @@ pub mod events;
 pub mod fsio;
 pub mod image;
 pub mod io_map;
+pub mod metering;
 pub mod modbus;
 pub mod os;
 pub mod plan;

@@ -6,9 +6,10 @@
 
 use serde::Serialize;
 
-use crate::control::{DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
+use crate::control::{ActuatorCounts, DiscrepancyAlarms, InterlockTrips, PumpCycleTotals};
 use crate::episode::{ActuatorEnergy, DeviceVolumes, EpisodeRecord};
 use crate::image::OutputError;
+use crate::metering::Metering;
 use crate::process::{CounterFault, Demoted};
 use crate::stats::Percentiles;
 use crate::timing::RtReport;
@@ -153,12 +154,25 @@ pub struct RunReport {
     /// Discrepancy alarms per actuator: its running feedback disagreed with its command for
     /// the discrepancy time (0 for an actuator whose feedback is not mapped).
     pub discrepancy_alarms: DiscrepancyAlarms,
+    /// Per actuator: scans in which its command did not reach its device (the device of
+    /// its command output lost, or its write failed); meanwhile the device's own watchdog
+    /// must hold it safe.
+    pub uncommanded_scans: ActuatorCounts,
     /// Supply-station energy over the run (kJ): belt, vibration conveyor, vacuum pumps.
     pub energy_kj: f64,
     /// Energy per actuator over the run (kJ).
     pub energy_by_actuator_kj: ActuatorEnergy,
-    /// The device's total counted energy over the run (kJ), rotary feeder included.
+    /// The device's total counted energy over the run (kJ), rotary feeder included
+    /// (evaluation: `energy_total`; unmapped, the meters' own sum).
     pub energy_total_kj: f64,
+    /// The meters' own sum over the run (kJ): every drive, rotary feeder included, air as
+    /// counted; next to the device's `energy_total_kj`.
+    pub energy_metered_kj: f64,
+    /// How the map meters energy and air.
+    pub metering: Metering,
+    /// Metered per module: scan intervals in which vacuum pump 1's and 2's share of their
+    /// module's meter could not be estimated (see [`crate::metering::ModuleSplit`]).
+    pub split_blind_intervals: [u32; 2],
     /// Volume delivered (L), as the runtime measured it (loss in weight on the dosing buffer).
     pub volume_l: f64,
     /// Volume spilled (L), as the runtime estimated it from its level sensors and switches.
@@ -188,8 +202,28 @@ pub struct RunReport {
     /// unmapped from its demotion to the end of the run (never restored within a run), with
     /// what the program does without it ([`crate::process::Fallback`]).
     pub demoted_signals: Vec<Demoted>,
+    /// Per device of the map (map order): its link over the run and its safe state.
+    pub devices: Vec<DeviceReport>,
     /// Real-time settings applied.
     pub realtime: RtReport,
+}
+
+/// One device's account of a run (a map with several devices has one each).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeviceReport {
+    /// The device's name in the map.
+    pub name: String,
+    /// Scans in which its link was lost (its inputs not good).
+    pub comm_lost_scans: u64,
+    /// Its failed requests.
+    pub failed_requests: u64,
+    /// Its transport's reconnects.
+    pub reconnects: u64,
+    /// Scans in which it answered every request (read, write and, on the device that
+    /// steps, the step).
+    pub good_scans: u64,
+    /// Whether it confirmed the safe state written at the end.
+    pub safe_state: SafeState,
 }
 
 /// The device's plant clock diverged from the steps it confirmed by more than the bound.

@@ -13,7 +13,7 @@ use counting_alloc::allocations;
 
 /// Plant inputs at step `k`: levels move, meters count up (energy 0.1 J, volume 1 mL).
 fn inputs(k: u32) -> ProcessInputs {
-    let c = |raw: u32, scale: f64| Counter { raw, scale };
+    let c = |raw: u32, scale: f64| Counter::counts(raw, scale);
     let level = 40.0 + f64::from(k % 20);
     ProcessInputs {
         buffer_1_full: Signal::good(true),
@@ -24,9 +24,9 @@ fn inputs(k: u32) -> ProcessInputs {
         buffer_2_level_pct: Signal::good(Some(50.0)),
         buffer_3_weight_kg: Signal::good(5.0),
         meters: Signal::good(MeterCounters {
-            energy_belt_conveyor: c(250 * k, 0.1),
-            energy_vacuum_pump_1: c(1500 * k, 0.1),
-            energy_total: c(2000 * k, 0.1),
+            energy_belt_conveyor: Some(c(250 * k, 0.1)),
+            energy_vacuum_pump_1: Some(c(1500 * k, 0.1)),
+            energy_total: Some(c(2000 * k, 0.1)),
             ..MeterCounters::default()
         }),
         ..ProcessInputs::good_default()

@@ -224,20 +224,22 @@ fn a_missing_or_mistyped_signal_is_refused_by_name_and_class() {
     );
 }
 
-/// Every optional signal says what the program does without it (the text a demoted or an
-/// unmapped one falls back to, printed by `map check`); no other class has such a text.
+/// Every optional input field outside the counter groups says what the program does without
+/// it (the text a demoted or an unmapped one falls back to, printed by `map check`) and what
+/// it adds. A group member's fallback is its group's (e.g. the metering's).
 #[test]
 fn every_optional_signal_says_what_the_program_does_without_it() {
     use runtime::process::{Class, SIGNALS};
-    for s in SIGNALS {
-        match s.class {
-            Class::Optional => {
-                let without = s.without().unwrap_or_default();
-                assert!(!without.is_empty(), "{}: no \"Unmapped: \" text", s.name);
-                assert!(!s.adds().is_empty(), "{}: says nothing it adds", s.name);
-                assert!(!s.adds().contains("Unmapped"), "{}", s.name);
-            }
-            _ => assert_eq!(s.without(), None, "{}", s.name),
-        }
+    let optional = SIGNALS
+        .iter()
+        .filter(|s| s.class == Class::Optional && !s.field.contains('.'));
+    let mut n = 0;
+    for s in optional {
+        let without = s.without().unwrap_or_default();
+        assert!(!without.is_empty(), "{}: no \"Unmapped: \" text", s.name);
+        assert!(!s.adds().is_empty(), "{}: says nothing it adds", s.name);
+        assert!(!s.adds().contains("Unmapped"), "{}", s.name);
+        n += 1;
     }
+    assert!(n >= 8, "{n} optional input fields");
 }

@@ -20,10 +20,7 @@ use counting_alloc::allocations;
 /// cycles are real numbers).
 fn inputs(t: f64) -> ProcessInputs {
     let wave = |period: f64, lo: f64, hi: f64| lo + (hi - lo) * (0.5 + 0.5 * (t / period).sin());
-    let counter = |per_s: f64| Counter {
-        raw: (t * per_s) as u32,
-        scale: 0.1,
-    };
+    let counter = |per_s: f64| Counter::counts((t * per_s) as u32, 0.1);
     ProcessInputs {
         buffer_2_full: Signal::good(wave(40.0, 0.0, 1.0) > 0.7),
         buffer_3_full: Signal::good(wave(55.0, 0.0, 1.0) > 0.8),
@@ -33,10 +30,10 @@ fn inputs(t: f64) -> ProcessInputs {
         buffer_2_level_pct: Signal::good(Some(wave(13.0, 30.0, 70.0))),
         buffer_3_weight_kg: Signal::good(wave(17.0, 2.0, 6.0)),
         meters: Signal::good(MeterCounters {
-            energy_vacuum_pump_1: counter(3050.0),
-            energy_vacuum_pump_2: counter(4560.0),
-            energy_belt_conveyor: counter(500.0),
-            energy_total: counter(9000.0),
+            energy_vacuum_pump_1: Some(counter(3050.0)),
+            energy_vacuum_pump_2: Some(counter(4560.0)),
+            energy_belt_conveyor: Some(counter(500.0)),
+            energy_total: Some(counter(9000.0)),
             ..MeterCounters::default()
         }),
         ..ProcessInputs::good_default()

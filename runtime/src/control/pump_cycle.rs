@@ -173,8 +173,8 @@ impl CycleMeter {
     /// the end was an interlock's); `source_l` (the source mini hopper's litres) and
     /// `meters` are as read this scan; `inflow_l_per_s` is the source feeder's nominal flow
     /// over the previous scan (its applied drive times its data-sheet flow); `energy_kj`
-    /// gives the pump's energy between two readings. Returns a cycle whose discharge time
-    /// ended this scan.
+    /// gives the pump's energy between two readings (None: not measurable). Returns a cycle
+    /// whose discharge time ended this scan.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn scan(
         &mut self,
@@ -186,7 +186,7 @@ impl CycleMeter {
         meters: Option<MeterCounters>,
         source_l: Option<f64>,
         inflow_l_per_s: f64,
-        energy_kj: impl Fn(&MeterCounters, &MeterCounters) -> f64,
+        energy_kj: impl Fn(&MeterCounters, &MeterCounters) -> Option<f64>,
     ) -> Option<PumpCycle> {
         let dt = self.last_s.map_or(0.0, |t| (now_s - t).max(0.0));
         self.last_s = Some(now_s);
@@ -248,7 +248,7 @@ impl CycleMeter {
         ) = (ended, &mut self.phase)
         {
             *e = match (meters, *m0) {
-                (Some(m1), Some(m0)) => Some(energy_kj(&m1, &m0)),
+                (Some(m1), Some(m0)) => energy_kj(&m1, &m0),
                 _ => None,
             };
             *off = Some(now_s);
@@ -303,7 +303,7 @@ mod tests {
                 Some(MeterCounters::default()),
                 Some(level),
                 nominal,
-                |_, _| 0.0,
+                |_, _| Some(0.0),
             );
             if let Some(c) = done {
                 assert!(c.good && (c.on_s - 4.0).abs() < 1e-9);

@@ -10,12 +10,21 @@ pub trait Kind {
     const KIND: SignalKind;
 }
 
+/// How a bound signal's raw value reads, from its io_map entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Form {
+    /// The io_map scale (engineering unit per count).
+    pub scale: f64,
+    /// An absolute `f32` counter reading (`counter = "absolute"`).
+    pub absolute: bool,
+}
+
 /// An input kind: how a tag becomes a value.
 pub trait Decode: Kind {
     /// The decoded value.
     type Value: Copy + Default;
-    /// Decode `tag` (of a signal whose io_map scale is `scale`).
-    fn decode(tag: &Tag, scale: f64) -> Signal<Self::Value>;
+    /// Decode `tag` (of a signal whose io_map entry reads as `form`).
+    fn decode(tag: &Tag, form: Form) -> Signal<Self::Value>;
 }
 
 /// A bit: `raw != 0`.
@@ -24,7 +33,8 @@ pub struct Bit;
 /// A number in engineering units; not good when non-finite.
 #[derive(Debug)]
 pub struct Number;
-/// A wrapping counter: raw counts and scale.
+/// A counter: wrapping raw counts and scale, or an absolute `f32` reading; an absolute
+/// reading that is not a finite number is not good.
 #[derive(Debug)]
 pub struct Counter;
 /// Bit `N` of a status word (read as a number).
@@ -35,6 +45,10 @@ pub struct StatusBit<const N: u32>;
 /// "unavailable", so that nothing acts on a made-up value.
 #[derive(Debug)]
 pub struct MaybeNumber;
+/// A wrapping counter that may be left unmapped (a meter the plant may not have): decoded
+/// as `Some(counter)`; an unmapped one reads `None`.
+#[derive(Debug)]
+pub struct Meter;
 /// An actuator's running feedback: a bit in the map, decoded as `Some(running)`; an
 /// unmapped one reads `None`, "no feedback" (the actuator is then not monitored).
 #[derive(Debug)]
@@ -52,6 +66,9 @@ impl Kind for MaybeNumber {
 impl Kind for Counter {
     const KIND: SignalKind = SignalKind::Counter;
 }
+impl Kind for Meter {
+    const KIND: SignalKind = SignalKind::Counter;
+}
 impl Kind for Feedback {
     const KIND: SignalKind = SignalKind::Bit;
 }
@@ -61,7 +78,7 @@ impl<const N: u32> Kind for StatusBit<N> {
 
 impl Decode for Bit {
     type Value = bool;
-    fn decode(tag: &Tag, _scale: f64) -> Signal<bool> {
+    fn decode(tag: &Tag, _form: Form) -> Signal<bool> {
         Signal {
             value: tag.raw != 0,
             good: tag.quality.is_good(),
@@ -71,7 +88,7 @@ impl Decode for Bit {
 
 impl Decode for Number {
     type Value = f64;
-    fn decode(tag: &Tag, _scale: f64) -> Signal<f64> {
+    fn decode(tag: &Tag, _form: Form) -> Signal<f64> {
         Signal {
             value: tag.value,
             good: tag.quality.is_good() && tag.value.is_finite(),
@@ -81,8 +98,8 @@ impl Decode for Number {
 
 impl Decode for MaybeNumber {
     type Value = Option<f64>;
-    fn decode(tag: &Tag, scale: f64) -> Signal<Option<f64>> {
-        let n = Number::decode(tag, scale);
+    fn decode(tag: &Tag, form: Form) -> Signal<Option<f64>> {
+        let n = Number::decode(tag, form);
         Signal {
             value: Some(n.value),
             good: n.good,
@@ -92,20 +109,34 @@ impl Decode for MaybeNumber {
 
 impl Decode for Counter {
     type Value = super::Counter;
-    fn decode(tag: &Tag, scale: f64) -> Signal<super::Counter> {
+    fn decode(tag: &Tag, form: Form) -> Signal<super::Counter> {
         Signal {
             value: super::Counter {
                 raw: tag.raw,
-                scale,
+                scale: form.scale,
+                absolute: form.absolute,
             },
-            good: tag.quality.is_good(),
+            // An absolute reading's tag value is the float (times scale): NaN or infinite
+            // says the meter gave no number.
+            good: tag.quality.is_good() && (!form.absolute || tag.value.is_finite()),
+        }
+    }
+}
+
+impl Decode for Meter {
+    type Value = Option<super::Counter>;
+    fn decode(tag: &Tag, form: Form) -> Signal<Option<super::Counter>> {
+        let Signal { value, good } = Counter::decode(tag, form);
+        Signal {
+            value: Some(value),
+            good,
         }
     }
 }
 
 impl<const N: u32> Decode for StatusBit<N> {
     type Value = bool;
-    fn decode(tag: &Tag, _scale: f64) -> Signal<bool> {
+    fn decode(tag: &Tag, _form: Form) -> Signal<bool> {
         // A bit beyond the 32 of the raw value is never set.
         let mask = 1u32.checked_shl(N).unwrap_or(0);
         Signal {
@@ -117,7 +148,7 @@ impl<const N: u32> Decode for StatusBit<N> {
 
 impl Decode for Feedback {
     type Value = Option<bool>;
-    fn decode(tag: &Tag, _scale: f64) -> Signal<Option<bool>> {
+    fn decode(tag: &Tag, _form: Form) -> Signal<Option<bool>> {
         Signal {
             value: Some(tag.raw != 0),
             good: tag.quality.is_good(),
