@@ -159,11 +159,14 @@ fn map_check_tells_what_each_optional_signal_adds_and_what_is_done_without_it() 
         stdout.contains("optional, not mapped (what the program does without it):\n  none\n"),
         "{stdout}"
     );
+    let required = runtime::process::SIGNALS
+        .iter()
+        .filter(|s| s.class == runtime::process::Class::Required)
+        .count();
+    let line = format!("required: {required} of {required} mapped (a map without one is refused)");
     assert!(
-        stdout
-            .lines()
-            .any(|l| l == "required: 25 of 25 mapped (a map without one is refused)"),
-        "{stdout}"
+        stdout.lines().any(|l| l == line),
+        "{line:?} not in\n{stdout}"
     );
 
     let dir = std::env::temp_dir().join(format!("ecoscan-map-classes-{}", std::process::id()));
