@@ -328,6 +328,9 @@ fn print_summary(r: &RunReport) {
             nonzero(&r.discrepancy_alarms)
         );
     }
+    for demoted in &r.demoted_signals {
+        println!("  {demoted}");
+    }
     if r.events_dropped > 0 {
         println!("  events dropped (queue full): {}", r.events_dropped);
     }

@@ -10,7 +10,7 @@ use crate::control::{ActuatorCounts, DiscrepancyAlarms, InterlockTrips, PumpCycl
 use crate::episode::{ActuatorEnergy, DeviceVolumes, EpisodeRecord};
 use crate::image::OutputError;
 use crate::metering::Metering;
-use crate::process::CounterFault;
+use crate::process::{CounterFault, Demoted};
 use crate::stats::Percentiles;
 use crate::timing::RtReport;
 
@@ -198,6 +198,10 @@ pub struct RunReport {
     pub safe_state: SafeState,
     /// Counters whose readings were refused as implausible (`max_rate`), with the first.
     pub counter_faults: Vec<CounterFault>,
+    /// Optional signals demoted for not being good for a whole episode: each read as
+    /// unmapped from its demotion to the end of the run (never restored within a run), with
+    /// what the program does without it ([`crate::process::Fallback`]).
+    pub demoted_signals: Vec<Demoted>,
     /// Per device of the map (map order): its link over the run and its safe state.
     pub devices: Vec<DeviceReport>,
     /// Real-time settings applied.

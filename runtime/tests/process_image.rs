@@ -220,7 +220,7 @@ fn a_missing_or_mistyped_signal_is_refused_by_name_and_class() {
     let e = Binding::bind(&no_step, true).map(|_| ()).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "no_step.toml: signal \"step\" is required by the lockstep and virtual clocks but not in the map"
+        "no_step.toml: signal \"step\" (class lockstep) is required by the lockstep and virtual clocks but not in the map"
     );
     // Loaded without any required list, a map can hold an optional signal of another kind.
     let mistyped = text.replace(
@@ -234,4 +234,24 @@ fn a_missing_or_mistyped_signal_is_refused_by_name_and_class() {
         e.to_string(),
         "mistyped.toml: signal \"watchdog_tripped\": the control program needs a bit it reads, found type u16 with access \"read\""
     );
+}
+
+/// Every optional input field outside the counter groups says what the program does without
+/// it (the text a demoted or an unmapped one falls back to, printed by `map check`) and what
+/// it adds. A group member's fallback is its group's (e.g. the metering's).
+#[test]
+fn every_optional_signal_says_what_the_program_does_without_it() {
+    use runtime::process::{Class, SIGNALS};
+    let optional = SIGNALS
+        .iter()
+        .filter(|s| s.class == Class::Optional && !s.field.contains('.'));
+    let mut n = 0;
+    for s in optional {
+        let without = s.without().unwrap_or_default();
+        assert!(!without.is_empty(), "{}: no \"Unmapped: \" text", s.name);
+        assert!(!s.adds().is_empty(), "{}: says nothing it adds", s.name);
+        assert!(!s.adds().contains("Unmapped"), "{}", s.name);
+        n += 1;
+    }
+    assert!(n >= 8, "{n} optional input fields");
 }

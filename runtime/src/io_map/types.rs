@@ -444,6 +444,9 @@ pub struct Required<'a> {
     pub kind: Kind,
     /// Whether the program reads or writes it.
     pub access: Access,
+    /// Its class in the control program's description, named in the error when it is
+    /// missing ("required" from the constructors below).
+    pub class: &'a str,
 }
 
 impl<'a> Required<'a> {
@@ -453,6 +456,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Bit,
             access: Access::Read,
+            class: "required",
         }
     }
     /// A bit the program writes.
@@ -461,6 +465,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Bit,
             access: Access::Write,
+            class: "required",
         }
     }
     /// A number the program reads.
@@ -469,6 +474,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Number,
             access: Access::Read,
+            class: "required",
         }
     }
     /// A counter the program reads.
@@ -477,6 +483,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Counter,
             access: Access::Read,
+            class: "required",
         }
     }
     /// A number the program writes.
@@ -485,6 +492,7 @@ impl<'a> Required<'a> {
             name,
             kind: Kind::Number,
             access: Access::Write,
+            class: "required",
         }
     }
 }
