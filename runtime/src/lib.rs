@@ -17,16 +17,19 @@
 //!   through the plan.
 //! - [`process`]: the control program's process image, described once: every signal it
 //!   requires, can use or only reports; decoding of the image into
-//!   [`process::ProcessInputs`] and typed output handles; an optional signal never good for
-//!   an episode read as unmapped from then on ([`process::Fallback`]).
-//! - [`control`]: the control program as pure logic over the process inputs: controllers
-//!   ([`control::ControllerKind`]), pump sequences, interlocks, feedback monitoring
-//!   ([`control::discrepancy`]: actuators that do not obey their command).
-//! - [`metering`]: which energy and air meters a map has (per drive or per module), and the
-//!   split of a module meter between the drives it serves.
+//!   [`process::ProcessInputs`] and typed output handles; which energy and air meters a map
+//!   has ([`process::metering`]); an optional signal never good for an episode read as
+//!   unmapped from then on ([`process::Fallback`]).
 //! - [`episode`]: the run's account from the device's energy meters and the volumes the
 //!   control program measured (run totals, episodes of 15 s of plant time) and the reward of
 //!   eq. 35.
+//! - [`control`]: the control program as pure logic over the process inputs: controllers
+//!   ([`control::ControllerKind`]), pump sequences, interlocks, feedback monitoring
+//!   ([`control::discrepancy`]: actuators that do not obey their command), eq. 35's volume
+//!   terms and the pump cycles measured from the sensors ([`control::volumes`],
+//!   [`control::PumpCycle`]).
+//! - [`metering`]: the split of a module meter between the drives it serves (and, re-exported,
+//!   the map's metering).
 //! - [`report`]: what a run reports ([`report::RunReport`], the safe state, the plant-clock
 //!   fault): plain data below both `events` and `scan`.
 //! - [`events`]: the run's changes of state (link lost and restored, connection attempts,

@@ -51,6 +51,7 @@ mod macros;
 mod bind;
 mod fallback;
 pub mod kind;
+pub mod metering;
 mod plausible;
 mod signal;
 
@@ -58,10 +59,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::image::Image;
 use crate::io_map::{Access, IoMap, Kind, Required};
-use crate::metering::{AirMetering, Metering, PumpShares};
 pub use bind::BindError;
 use bind::{Input, find, input, need, read};
 pub use fallback::{Demoted, Fallback};
+pub use metering::{AirMetering, EnergyMetering, Metering, PumpShares};
 pub use plausible::{CounterCheck, CounterFault, CounterImplausible};
 pub use signal::{BitOutput, Class, Counter, NumberOutput, Signal, SignalKind, SignalSpec};
 
