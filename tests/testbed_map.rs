@@ -8,15 +8,11 @@
 //! - `ecoscan map check` accepts both and states their metering.
 //! - `ecoscan train --map` runs every controller on each (20 episodes, 2 seeds) with no spill
 //!   and no shortfall by the simulator's truth.
-//! - `ecoscan run --map` of the learner against a real `ecoscan sim` process: every scan
-//!   good, the volumes measured, exit 0. The testbed map has no `status` word (a real plant
-//!   has none), so `--clock auto` would choose realtime; the run against the lockstep
-//!   simulator says `--clock lockstep`.
+//! - `ecoscan run --map` over Modbus: `tests/testbed_map_run.rs` (a binary of its own, so
+//!   that no training runs beside its 10 ms scans).
 //!
 //! The learning figures of 10 seeds are README's (`ecoscan train --map
 //! tests/data/testbed_map.toml --scenario drift`).
-
-mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -174,49 +170,4 @@ fn every_controller_trains_on_the_testbed_maps_without_spill_or_shortfall() {
         }
         let _ = std::fs::remove_dir_all(&out);
     }
-}
-
-#[test]
-fn the_learner_runs_over_modbus_on_the_testbed_map() {
-    let sim = common::SimProcess::lockstep(&[]);
-    let dir = std::env::temp_dir().join(format!("ecoscan-testbed-run-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let report = dir.join("report.json");
-    let out = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["run", "--quiet", "--map", "tests/data/testbed_map.toml"])
-        .args(["--device", &sim.addr.to_string(), "--clock", "lockstep"])
-        .args([
-            "--controller",
-            "learner",
-            "--duration",
-            "60",
-            "--speed",
-            "1000",
-        ])
-        .arg("--report")
-        .arg(&report)
-        .output()
-        .expect("ecoscan run");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("JSON");
-    let cycles = json["cycles"].as_u64().expect("cycles");
-    assert_eq!(cycles, 6000, "60 s of 10 ms scans");
-    // At most a stray scan whose request timed out on a loaded host.
-    let lost = json["comm_lost_cycles"].as_u64().expect("comm_lost_cycles");
-    assert!(lost <= cycles / 100, "{lost} scans lost");
-    assert_eq!(json["safe_state"], "confirmed");
-    // No volume counter in the map: nothing the device reported, the runtime's own figures.
-    assert!(json["device"].is_null(), "{}", json["device"]);
-    let delivered = json["volume_l"].as_f64().expect("volume_l");
-    assert!(
-        delivered > 0.0 && delivered < 60.0 * 0.2,
-        "delivered {delivered} L in 60 s"
-    );
-    let _ = std::fs::remove_dir_all(&dir);
 }
