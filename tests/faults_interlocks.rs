@@ -8,6 +8,9 @@
 //! CI runs 10⁵ scans (10 ms scans, 1000 s of plant time). The full 10⁶ scans:
 //! `cargo test --release --test faults_interlocks -- --ignored`
 
+mod common;
+
+use common::SplitMix;
 use std::sync::atomic::AtomicBool;
 
 use ecoscan::cosim::InProcess;
@@ -17,22 +20,6 @@ use runtime::control::{Action, Controller, InterlockId, PeriodOutcome, ProcessIn
 use runtime::io_map::IoMap;
 use runtime::process::required_signals;
 use runtime::scan::{Clock, RunReport, ScanConfig};
-
-/// SplitMix64: a few lines, deterministic, good enough to pick actions.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 /// A new random action every decision period, including out-of-range and non-finite ones
 /// (the control program sanitises them; the interlocks must hold whatever comes).

@@ -14,6 +14,8 @@
 //! The learning figures of 10 seeds are README's (`ecoscan train --map
 //! tests/data/testbed_map.toml --scenario drift`).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -133,21 +135,7 @@ fn every_controller_trains_on_the_testbed_maps_without_spill_or_shortfall() {
         let out =
             std::env::temp_dir().join(format!("ecoscan-testbed-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
-        let status = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args([
-                "train",
-                "--episodes",
-                "20",
-                "--seeds",
-                "2",
-                "--quiet",
-                "--no-plots",
-            ])
-            .args(["--map", file, "--out"])
-            .arg(&out)
-            .status()
-            .expect("ecoscan train");
+        let status = common::train(&out, &["--no-plots", "--map", file]);
         assert!(status.success(), "{file}");
         let text = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
         let json: serde_json::Value = serde_json::from_str(&text).expect("JSON");

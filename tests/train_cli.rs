@@ -2,6 +2,8 @@
 //! summary carries every field README's Results report; the pictures are real PNG and SVG
 //! files.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -13,22 +15,7 @@ fn temp_dir(tag: &str) -> PathBuf {
 }
 
 fn train(out: &Path, extra: &[&str]) {
-    let status = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "train",
-            "--episodes",
-            "20",
-            "--seeds",
-            "2",
-            "--quiet",
-            "--out",
-        ])
-        .arg(out)
-        .args(extra)
-        .status()
-        .expect("run ecoscan train");
-    assert!(status.success());
+    assert!(common::train(out, extra).success());
 }
 
 #[test]

@@ -10,6 +10,9 @@
 //! `cargo run --release -- train --scenario tests/data/drift_direct.toml --episodes 600`
 //! (and `drift_container.toml`), whose episodes.csv holds both columns.
 
+mod common;
+
+use common::SplitMix;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
@@ -170,21 +173,8 @@ fn unmet_demand_is_measured_when_the_dosing_buffer_runs_empty() {
     }
 }
 
-/// SplitMix64: deterministic random actions.
-struct RandomActions(u64);
-
-impl RandomActions {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+/// Random actions from SplitMix64 (deterministic).
+struct RandomActions(SplitMix);
 
 impl Controller for RandomActions {
     fn name(&self) -> &'static str {
@@ -192,10 +182,10 @@ impl Controller for RandomActions {
     }
     fn decide(&mut self, _: &ProcessInputs, _: f64, _: Option<&PeriodOutcome>) -> Action {
         Action {
-            vacuum_pump_1_priming_s: 12.0 * self.unit(),
-            vacuum_pump_2_priming_s: 12.0 * self.unit(),
-            belt_conveyor_rpm: 2000.0 * self.unit(),
-            vibration_conveyor_on: !self.next().is_multiple_of(4),
+            vacuum_pump_1_priming_s: 12.0 * self.0.unit(),
+            vacuum_pump_2_priming_s: 12.0 * self.0.unit(),
+            belt_conveyor_rpm: 2000.0 * self.0.unit(),
+            vibration_conveyor_on: !self.0.next().is_multiple_of(4),
         }
     }
 }
@@ -218,7 +208,7 @@ fn every_overflow_is_detected_and_none_is_invented() {
         let mut transport = InProcess::new(device);
         let report = runtime::scan::run(
             &map(),
-            RandomActions(seed),
+            RandomActions(SplitMix(seed)),
             &mut transport,
             config,
             &AtomicBool::new(false),

@@ -118,3 +118,42 @@ pub fn run_rule(addr: &str, duration_s: &str, report: &Path) -> Output {
         .output()
         .expect("ecoscan run")
 }
+
+/// `ecoscan train --episodes 20 --seeds 2 --quiet --out <out> <extra...>` from the repository
+/// root; its exit status.
+pub fn train(out: &Path, extra: &[&str]) -> std::process::ExitStatus {
+    Command::new(env!("CARGO_BIN_EXE_ecoscan"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "train",
+            "--episodes",
+            "20",
+            "--seeds",
+            "2",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out)
+        .args(extra)
+        .status()
+        .expect("run ecoscan train")
+}
+
+/// SplitMix64: a few lines, deterministic, good enough to pick test actions.
+pub struct SplitMix(pub u64);
+
+impl SplitMix {
+    /// The next 64 random bits.
+    pub fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
