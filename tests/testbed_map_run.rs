@@ -3,7 +3,8 @@
 //! map has no volume counter), the safe state confirmed, exit 0. The testbed map has no
 //! `status` word (a real plant has none), so `--clock auto` would choose realtime; the run
 //! against the lockstep simulator says `--clock lockstep`. Its own test binary: no other
-//! test competes with its 10 ms scans for the two cores.
+//! test competes with its 10 ms scans for the two cores, and paced at 10× real time so that
+//! the simulator and the scan do not crowd them either (6 s of wall time).
 
 mod common;
 
@@ -25,7 +26,7 @@ fn the_learner_runs_over_modbus_on_the_testbed_map() {
             "--duration",
             "60",
             "--speed",
-            "1000",
+            "10",
         ])
         .arg("--report")
         .arg(&report)

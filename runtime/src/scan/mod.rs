@@ -710,11 +710,11 @@ impl<C: Controller> Scanner<C> {
                     // tried once more on a new connection, before the state counts as not
                     // confirmed.
                     if !transport.is_connected() {
-                        transport.poll_reconnect(now_ns);
+                        transport.reconnect_now();
                     }
                     let mut written = self.image.write_device(device, &mut **transport, now_ns);
                     if written.first_error.is_some() && !transport.is_connected() {
-                        transport.poll_reconnect(now_ns);
+                        transport.reconnect_now();
                         written = self.image.write_device(device, &mut **transport, now_ns);
                     }
                     request = request.or(failed(

@@ -228,6 +228,14 @@ pub trait Transport {
     /// by the transport's timeout). Cheap when the link is up.
     fn poll_reconnect(&mut self, now_ns: u64) -> Link;
 
+    /// If the link is down, try to connect once now, whatever backoff is pending: for the
+    /// last word of a run (its safe state), after which no scan follows whose attempts the
+    /// backoff would spread out.
+    fn reconnect_now(&mut self) -> Link {
+        // Past any due time: the backoff cannot defer this attempt.
+        self.poll_reconnect(u64::MAX)
+    }
+
     /// Counters since creation.
     fn counters(&self) -> TransportCounters;
 
