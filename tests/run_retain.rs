@@ -38,6 +38,20 @@ fn run(addr: &str, file: &Path, seconds: u32) -> Output {
         .expect("ecoscan run")
 }
 
+/// The episodes the run's summary reports ("learner: … cycles (… s plant time), N episodes").
+/// In lockstep a step the device did not confirm (a request lost under load) does not
+/// advance plant time, so a run may end fewer episodes than its scans would give; the
+/// retain file must count exactly the episodes the runs reported.
+fn episodes_reported(out: &Output) -> u64 {
+    let summary = String::from_utf8_lossy(&out.stdout);
+    summary
+        .split(" s plant time), ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no episode count in {summary}"))
+}
+
 fn fresh_learner() -> Learned {
     Learned::new(
         LearnedConfig {
@@ -59,10 +73,14 @@ fn weights_are_retained_across_runs_and_a_corrupt_file_is_refused() {
     let file = dir.join("learner.retain");
     let learner = fresh_learner();
 
-    // First run: 91 plant seconds = 6 episodes of 15 s, from scratch.
+    // First run: 91 plant seconds = 6 episodes of 15 s (fewer if steps were lost), from
+    // scratch.
     let out = run(&addr, &file, 91);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
+    let first = episodes_reported(&out);
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!((4..=6).contains(&first), "{summary}");
     assert!(err.contains("not found, learning from scratch"), "{err}");
     // The summary accounts for each pump's measured cycles.
     let summary = String::from_utf8_lossy(&out.stdout);
@@ -82,16 +100,16 @@ fn weights_are_retained_across_runs_and_a_corrupt_file_is_refused() {
     let r = retain::load_expecting(&file, learner.retain_kind(), learner.snapshot_len())
         .expect("readable")
         .expect("written");
-    assert_eq!(r.episodes, 6);
-    // Saved every 2 episodes from the writer thread (3 times, unless the writer was still
-    // copying the previous snapshot out, which skips one), then once at the end.
-    let saves: u32 = err
+    assert_eq!(r.episodes, first, "{err}");
+    // Saved every 2 episodes from the writer thread (`first / 2` times, unless the writer was
+    // still copying the previous snapshot out, which skips one), then once at the end.
+    let saves: u64 = err
         .split("episodes learned; ")
         .nth(1)
         .and_then(|t| t.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("the retain line");
-    assert!((2..=3).contains(&saves), "{err}");
+    assert!(((first / 2).saturating_sub(1)..=first / 2).contains(&saves), "{err}");
     let mut check = fresh_learner();
     check
         .restore(&r.payload)
@@ -102,9 +120,14 @@ fn weights_are_retained_across_runs_and_a_corrupt_file_is_refused() {
     let out = run(&addr, &file, 46);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("loaded (6 episodes learned)"), "{err}");
+    assert!(
+        err.contains(&format!("loaded ({first} episodes learned)")),
+        "{err}"
+    );
+    let second = episodes_reported(&out);
+    assert!(second >= 1, "{}", String::from_utf8_lossy(&out.stdout));
     let r = retain::load(&file).expect("readable").expect("written");
-    assert_eq!(r.episodes, 9);
+    assert_eq!(r.episodes, first + second, "{err}");
 
     // A flipped byte: refused by name, the run does not start, the file stays as it is.
     let mut bytes = std::fs::read(&file).expect("read");
