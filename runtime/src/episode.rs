@@ -523,6 +523,24 @@ impl EpisodeAccount {
         self.run_device.as_ref()
     }
 
+    /// The running episode's supply-station energy per litre delivered so far (J/L), from
+    /// the account's own readings: the meters' increase from the episode's start to their
+    /// last good reading (as its record will compute it), over the litres the runtime
+    /// measured delivered since the start. NaN when it cannot be right: before any litre,
+    /// when the meters were not good at the episode's start, or when a pump's share of its
+    /// module could not be estimated ([`Meters::split_blind`]).
+    pub fn running_energy_per_litre_j(&self) -> f64 {
+        let (Some(start), Some(last)) = (&self.start_meters, &self.last_meters) else {
+            return f64::NAN;
+        };
+        let m = last.since(start);
+        let litres = self.run_volumes.since(&self.start_volumes).delivered_l;
+        if m.split_blind || litres.is_nan() || litres <= 0.0 {
+            return f64::NAN;
+        }
+        m.energy_kj.supply_kj() * 1000.0 / litres
+    }
+
     /// Episode length (s).
     pub fn episode_s(&self) -> f64 {
         self.episode_s

@@ -36,6 +36,9 @@
 //!   refused requests, the device's watchdog, interlocks' first trips, discrepancy alarms,
 //!   the safe state) as `Copy` events in a bounded queue to a thread outside the scan, and a
 //!   live status; what makes a finished run a failure.
+//! - [`snapshot`]: the scan's live state (tags, devices, interlocks, controller, scan
+//!   statistics) published at the end of every scan into an all-atomic seqlock that other
+//!   threads (an OPC UA server) read without making the scan wait.
 //! - [`scan`]: the scan loop and its clocks (realtime, lockstep, virtual), ending in the safe
 //!   state; which clock a device runs (read from its status word at start) and the device's
 //!   plant clock against the steps it confirmed.
@@ -79,6 +82,7 @@ pub mod process;
 pub mod report;
 pub mod retain;
 pub mod scan;
+pub mod snapshot;
 pub mod stats;
 pub mod timing;
 pub mod transport;

@@ -9,6 +9,7 @@
 //! serves the running feedback of actuators that obey.
 
 use core::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 use runtime::control::{
     Commands, InterlockId, PaperBaseline, PaperBaselineConfig, Rule, RuleConfig,
@@ -16,6 +17,7 @@ use runtime::control::{
 use runtime::io_map::IoMap;
 use runtime::process::required_signals;
 use runtime::scan::{Clock, RunReport, SafeState, SafeStateError, ScanConfig, Scanner};
+use runtime::snapshot::{Snapshot, SnapshotView};
 use runtime::transport::{
     BitTable, Link, MemoryBank, RegisterTable, Transport, TransportCounters, TransportError,
 };
@@ -670,4 +672,108 @@ fn occasional_comm_loss_costs_no_spill_and_no_shortfall() {
             "{name}: episodes with lost scans are not good"
         );
     }
+}
+
+#[test]
+fn the_snapshot_holds_each_scan_as_the_scanner_and_its_report_have_it() {
+    // 60 s of plant time (4 episodes) with the link down 3 scans in every 2000: interlocks
+    // trip on the lost inputs, the episodes end, and after every scan the snapshot is that
+    // scan: its tags are the image's, its counters the report's.
+    let map = map();
+    let mut plant = TinyPlant::new(&map);
+    plant.flaky = Some((2000, 3));
+    let mut s = Scanner::new(&map, Rule::new(RuleConfig::default()), config(1e9))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let snapshot = Arc::new(Snapshot::new(&map));
+    s.attach_snapshot(Arc::clone(&snapshot))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut view = SnapshotView::new(&snapshot);
+    assert!(
+        !snapshot.read_into(&mut view),
+        "nothing published before a scan"
+    );
+    const SCANS: u64 = 6000;
+    for k in 1..=SCANS {
+        let o = s.scan(&mut plant, k * 10_000_000);
+        assert!(snapshot.read_into(&mut view), "scan {k}");
+        assert_eq!(view.sequence, 2 * k);
+        assert_eq!(view.scan.scans, k);
+        assert_eq!(view.tags, s.image().tags(), "scan {k}");
+        assert_eq!(view.controller.plant_time_s, o.plant_time_s);
+        assert_eq!(view.controller.action, *s.program().current_action());
+        for (id, live) in InterlockId::ALL.into_iter().zip(&view.interlocks) {
+            assert_eq!(live.active, s.program().interlock_active(id), "{id:?}");
+        }
+    }
+    let r = s.report(&plant, Default::default());
+    assert_eq!(view.scan.scans, r.cycles);
+    assert_eq!(view.scan.comm_lost_cycles, r.comm_lost_cycles);
+    assert!(r.comm_lost_cycles > 0);
+    assert_eq!(view.controller.episode, r.episodes);
+    assert_eq!(
+        r.episodes, 3,
+        "episodes of 15 s ended in 60 s (the 4th ends at the next)"
+    );
+    assert_eq!(view.controller.energy_kj, r.energy_kj);
+    let trips: Vec<u64> = view.interlocks.iter().map(|l| l.trips).collect();
+    let want: Vec<u64> = InterlockId::ALL
+        .into_iter()
+        .map(|id| r.interlock_trips[id])
+        .collect();
+    assert_eq!(trips, want);
+    assert!(
+        r.interlock_trips_total > 0,
+        "the outages tripped interlocks"
+    );
+    assert_eq!(view.devices.len(), 1);
+    assert_eq!(
+        view.devices[0].failed_requests,
+        r.devices[0].failed_requests
+    );
+    assert_eq!(view.devices[0].reconnects, r.reconnects);
+    // The rule does not explore; its energy per litre is measured.
+    assert!(view.controller.exploration_sigma.is_nan());
+    let e = view.controller.episode_energy_per_litre_j;
+    assert!(e.is_finite() && e > 0.0, "energy per litre {e} J/L");
+    // Detached, the snapshot keeps the last publish.
+    assert!(s.detach_snapshot().is_some());
+    s.scan(&mut plant, 0);
+    assert!(snapshot.read_into(&mut view));
+    assert_eq!(view.scan.scans, SCANS);
+}
+
+#[test]
+fn the_paced_loop_publishes_every_scan_and_the_lateness_every_hundred() {
+    // Lockstep at 1000× real time, 1001 scans: the run's last publish (scan 1001) recomputed
+    // the lateness from the whole histogram, so it is the report's.
+    let map = map();
+    let mut plant = TinyPlant::new(&map);
+    let config = ScanConfig {
+        clock: Clock::Lockstep { speed: 1000.0 },
+        duration_s: Some(10.01),
+        ..ScanConfig::default()
+    };
+    let mut s = Scanner::new(&map, Rule::new(RuleConfig::default()), config)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let snapshot = Arc::new(Snapshot::new(&map));
+    s.attach_snapshot(Arc::clone(&snapshot))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let r = s.run(&mut plant, &AtomicBool::new(false));
+    let mut view = SnapshotView::new(&snapshot);
+    assert!(snapshot.read_into(&mut view));
+    assert_eq!(r.cycles, 1001);
+    assert_eq!(view.scan.scans, r.cycles);
+    assert_eq!(snapshot.sequence(), 2 * r.cycles);
+    assert_eq!(view.scan.overruns, r.overruns);
+    assert_eq!(view.scan.missed_cycles, r.missed_cycles);
+    let got = [
+        view.scan.lateness_p50_us,
+        view.scan.lateness_p99_us,
+        view.scan.lateness_max_us,
+    ];
+    let want = [r.lateness_us.p50, r.lateness_us.p99, r.lateness_us.max];
+    assert_eq!(got, want);
+    assert!(want[2] > 0.0, "a paced loop records its wake-ups");
+    assert!(view.scan.exec_last_us > 0.0);
+    assert!(view.scan.exec_last_us <= r.exec_us.max);
 }

@@ -268,3 +268,35 @@ fn losing_one_device_stops_only_the_actuators_that_depend_on_it() {
         }
     );
 }
+
+#[test]
+fn a_snapshot_of_another_map_is_refused() {
+    use runtime::scan::SnapshotMismatch;
+    use runtime::snapshot::Snapshot;
+
+    let two = two_device_map();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
+    let one = IoMap::load(&path, required_signals(false)).unwrap_or_else(|e| panic!("{e}"));
+    let mut scanner = Scanner::new(&two, AllOn, ScanConfig::default()).expect("scanner");
+    let signals = two.signals().len();
+    assert_eq!(
+        one.signals().len(),
+        signals,
+        "the same signals, one device fewer"
+    );
+    assert_eq!(
+        scanner.attach_snapshot(Arc::new(Snapshot::new(&one))),
+        Err(SnapshotMismatch {
+            snapshot_signals: signals,
+            snapshot_devices: 1,
+            signals,
+            devices: 2,
+        })
+    );
+    assert!(scanner.detach_snapshot().is_none(), "not attached");
+    assert_eq!(
+        scanner.attach_snapshot(Arc::new(Snapshot::new(&two))),
+        Ok(())
+    );
+    assert!(scanner.detach_snapshot().is_some());
+}

@@ -294,6 +294,11 @@ impl Interlocks {
         self.active.iter().map(|&a| u32::from(a)).sum()
     }
 
+    /// Whether `id` forced an actuator off in the last [`Interlocks::apply`].
+    pub fn is_active(&self, id: InterlockId) -> bool {
+        self.active[id.index()]
+    }
+
     /// Apply the interlocks to the commands `wanted`; `on_times` are the pumps' on-times in
     /// their current cycle (None when off). Returns the commands to write.
     pub fn apply(

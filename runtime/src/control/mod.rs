@@ -218,6 +218,14 @@ pub trait Controller {
     /// An episode ended (called at the first decision boundary at or after the episode end;
     /// e.g. to decay a learning rate or persist weights). Default: nothing.
     fn episode_end(&mut self, _episode: &crate::episode::EpisodeRecord) {}
+
+    /// The width of the controller's exploration now, for a live display: a learner's σ of
+    /// its continuous actions as a fraction of each action's range (its own normalized
+    /// action units, 0..1 spanning the range). None (the default) for a controller that
+    /// does not explore.
+    fn exploration_sigma(&self) -> Option<f64> {
+        None
+    }
 }
 
 impl<C: Controller + ?Sized> Controller for Box<C> {
@@ -237,6 +245,9 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
     fn episode_end(&mut self, episode: &crate::episode::EpisodeRecord) {
         (**self).episode_end(episode)
+    }
+    fn exploration_sigma(&self) -> Option<f64> {
+        (**self).exploration_sigma()
     }
 }
 
@@ -567,6 +578,11 @@ impl<C: Controller> ControlProgram<C> {
     /// Interlocks that forced an actuator off in the last scan.
     pub fn interlocks_active(&self) -> u32 {
         self.interlocks.active()
+    }
+
+    /// Whether interlock `id` forced an actuator off in the last scan.
+    pub fn interlock_active(&self, id: InterlockId) -> bool {
+        self.interlocks.is_active(id)
     }
 
     /// The pump sequences.

@@ -284,4 +284,8 @@ impl Controller for RetainedLearner {
             self.offer_snapshot();
         }
     }
+
+    fn exploration_sigma(&self) -> Option<f64> {
+        self.learned.exploration_sigma()
+    }
 }

@@ -287,7 +287,8 @@ impl LinkState {
         }
     }
 
-    const fn code(self) -> u8 {
+    /// The state as stored in an atomic cell ([`LiveStatus`], [`crate::snapshot`]).
+    pub(crate) const fn code(self) -> u8 {
         match self {
             LinkState::Unknown => 0,
             LinkState::Up => 1,
@@ -295,7 +296,8 @@ impl LinkState {
         }
     }
 
-    const fn from_code(code: u8) -> Self {
+    /// The state of a [`LinkState::code`].
+    pub(crate) const fn from_code(code: u8) -> Self {
         match code {
             1 => LinkState::Up,
             2 => LinkState::Lost,

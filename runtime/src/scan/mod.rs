@@ -60,19 +60,23 @@
 
 use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
+use std::sync::Arc;
 
 use serde::Serialize;
 
 use crate::control::{
-    Actuator, ActuatorCounts, Commands, ControlConfig, ControlProgram, Controller,
+    Actuator, ActuatorCounts, Commands, ControlConfig, ControlProgram, Controller, InterlockId,
 };
 use crate::episode::{AccountInputs, DeviceVolumeCounters, EpisodeAccount, EpisodeRecord};
-use crate::events::{DeviceLink, Monitor, Observation, Phase, RequestFailure};
+use crate::events::{DeviceLink, LinkState, Monitor, Observation, Phase, RequestFailure};
 use crate::image::{Image, OutputError};
 use crate::io_map::{DeviceId, IoMap, SignalId};
 use crate::metering::ModuleSplit;
 use crate::plan::PlanError;
 use crate::process::{BindError, Binding, CounterCheck, Fallback, NumberOutput};
+use crate::snapshot::{
+    ControllerLive, DeviceLive, InterlockLive, LATENESS_EVERY_SCANS, Publish, ScanLive, Snapshot,
+};
 use crate::stats::CycleStats;
 use crate::timing::{self, OverrunPolicy, RtConfig, RtReport, Ticker, WakeStrategy};
 use crate::transport::{Transport, TransportError, combined};
@@ -195,6 +199,31 @@ pub enum ScanError {
     },
 }
 
+/// Why [`Scanner::attach_snapshot`] refused a snapshot: it was made for another map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "snapshot made for a map of {snapshot_signals} signals and {snapshot_devices} devices; this scanner's map has {signals} signals and {devices} devices"
+)]
+pub struct SnapshotMismatch {
+    /// The snapshot's signal cells.
+    pub snapshot_signals: usize,
+    /// The snapshot's device cells.
+    pub snapshot_devices: usize,
+    /// The scanner's signals.
+    pub signals: usize,
+    /// The scanner's devices.
+    pub devices: usize,
+}
+
+/// The scanner's side of an attached [`Snapshot`]: its buffers, allocated when attached.
+#[derive(Debug)]
+struct Publisher {
+    snapshot: Arc<Snapshot>,
+    devices: Vec<DeviceLive>,
+    /// Lateness p50, p99, max (µs), recomputed every [`LATENESS_EVERY_SCANS`] scans.
+    lateness_us: [f64; 3],
+}
+
 /// What one scan did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScanOutcome {
@@ -243,6 +272,8 @@ pub struct Scanner<C> {
     counters: RunCounters,
     safe_state: SafeState,
     monitor: Option<Monitor>,
+    /// The live snapshot, published at the end of every scan.
+    snapshot: Option<Publisher>,
     heartbeat: u16,
     cycle: u64,
     /// Scans whose step write the device confirmed (stepping clocks).
@@ -356,6 +387,7 @@ impl<C: Controller> Scanner<C> {
             counters: RunCounters::default(),
             safe_state: SafeState::NotWritten,
             monitor: None,
+            snapshot: None,
             heartbeat: 0,
             cycle: 0,
             confirmed_steps: 0,
@@ -597,6 +629,7 @@ impl<C: Controller> Scanner<C> {
                 energy_kj: self.account.run().energy_kj.supply_kj(),
             });
         }
+        self.publish(transports, t_write.saturating_sub(woke_ns), now_s);
         self.cycle += 1;
         ScanOutcome {
             commands,
@@ -605,6 +638,59 @@ impl<C: Controller> Scanner<C> {
             inputs_good,
             episode,
         }
+    }
+
+    /// Publish the scan's state into the attached snapshot, if any (the scan's last step,
+    /// after the statistics; `exec_ns` the scan's execution time, `now_s` its plant time).
+    fn publish<T: Transport + ?Sized>(&mut self, transports: &[&mut T], exec_ns: u64, now_s: f64) {
+        let Some(p) = &mut self.snapshot else {
+            return;
+        };
+        let scans = self.counters.scans;
+        if scans % LATENESS_EVERY_SCANS == 1 {
+            let l = self.stats.lateness.summary_us();
+            p.lateness_us = [l.p50, l.p99, l.max];
+        }
+        for ((live, state), d) in p.devices.iter_mut().zip(&self.devices).zip(0..) {
+            *live = DeviceLive {
+                link: if state.lost {
+                    LinkState::Lost
+                } else {
+                    LinkState::Up
+                },
+                reconnects: transports.get(d).map_or(0, |t| t.counters().reconnects),
+                failed_requests: state.failed_requests,
+            };
+        }
+        let program = &self.program;
+        let interlocks = InterlockId::ALL.map(|id| InterlockLive {
+            active: program.interlock_active(id),
+            trips: program.trips().get(id),
+        });
+        let [p50, p99, max] = p.lateness_us;
+        p.snapshot.publish(&Publish {
+            tags: self.image.tags(),
+            devices: &p.devices,
+            interlocks: &interlocks,
+            controller: ControllerLive {
+                action: *program.current_action(),
+                exploration_sigma: program.controller().exploration_sigma().unwrap_or(f64::NAN),
+                episode: self.account.totals().episodes,
+                plant_time_s: now_s,
+                energy_kj: self.account.run().energy_kj.supply_kj(),
+                episode_energy_per_litre_j: self.account.running_energy_per_litre_j(),
+            },
+            scan: ScanLive {
+                scans,
+                overruns: self.stats.overruns,
+                missed_cycles: self.stats.missed_cycles,
+                comm_lost_cycles: self.counters.comm_lost_cycles,
+                exec_last_us: exec_ns as f64 / 1000.0,
+                lateness_p50_us: p50,
+                lateness_p99_us: p99,
+                lateness_max_us: max,
+            },
+        });
     }
 
     /// The plant time of the next scan (s): confirmed steps in a clock that steps the
@@ -750,6 +836,40 @@ impl<C: Controller> Scanner<C> {
     /// Detach the monitor (dropping it closes its queue: the reader sees the end).
     pub fn detach_monitor(&mut self) -> Option<Monitor> {
         self.monitor.take()
+    }
+
+    /// Attach a live snapshot ([`crate::snapshot`]): from the next scan on, each scan ends
+    /// by publishing its state into it, in every clock. Refused (and not attached) when the
+    /// snapshot was made for a map with another number of signals or devices.
+    pub fn attach_snapshot(&mut self, snapshot: Arc<Snapshot>) -> Result<(), SnapshotMismatch> {
+        let (signals, devices) = (self.image.tags().len(), self.devices.len());
+        if snapshot.signals() != signals || snapshot.devices() != devices {
+            return Err(SnapshotMismatch {
+                snapshot_signals: snapshot.signals(),
+                snapshot_devices: snapshot.devices(),
+                signals,
+                devices,
+            });
+        }
+        let l = self.stats.lateness.summary_us();
+        self.snapshot = Some(Publisher {
+            snapshot,
+            devices: vec![
+                DeviceLive {
+                    link: LinkState::Unknown,
+                    reconnects: 0,
+                    failed_requests: 0,
+                };
+                devices
+            ],
+            lateness_us: [l.p50, l.p99, l.max],
+        });
+        Ok(())
+    }
+
+    /// Detach the snapshot (it keeps the last publish).
+    pub fn detach_snapshot(&mut self) -> Option<Arc<Snapshot>> {
+        self.snapshot.take().map(|p| p.snapshot)
     }
 
     /// The loop: scan on the configured clock until the duration has elapsed (in scans of

@@ -578,4 +578,10 @@ impl Controller for Learned {
             Net::Dosing(n) => n.end_episode(),
         }
     }
+
+    /// [`Learned::sigma`]: the Gaussian policy's σ, a fraction of each continuous action's
+    /// range.
+    fn exploration_sigma(&self) -> Option<f64> {
+        Some(f64::from(self.sigma()))
+    }
 }
