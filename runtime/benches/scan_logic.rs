@@ -1,10 +1,12 @@
 //! One scan's logic time: the control program (controller decision every K scans, pump
 //! sequences, interlocks) alone, and a whole scan over the in-memory register bank
-//! (read, decode, control program, encode, write) with the default io_map.
+//! (read, decode, control program, encode, write) with the default io_map, without and with
+//! a live snapshot attached ([`runtime::snapshot`]).
 //!
 //! Run: `cargo bench -p runtime --bench scan_logic`
 
 use core::hint::black_box;
+use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use runtime::control::{ControlConfig, ControlProgram, PaperBaseline, ProcessInputs, Rule, Signal};
@@ -12,6 +14,7 @@ use runtime::episode::{Counter, MeterCounters};
 use runtime::io_map::IoMap;
 use runtime::process::required_signals;
 use runtime::scan::{Clock, ScanConfig, Scanner};
+use runtime::snapshot::Snapshot;
 use runtime::timing;
 use runtime::transport::MemoryBank;
 
@@ -68,35 +71,44 @@ fn whole_scan_in_memory(c: &mut Criterion) {
         Ok(m) => m,
         Err(e) => panic!("{e}"),
     };
-    let mut bank = MemoryBank::for_map(&map);
-    let config = ScanConfig {
-        clock: Clock::Realtime { speed: 1.0 },
-        ..ScanConfig::default()
-    };
-    let mut scanner = match Scanner::new(&map, Rule::new(Default::default()), config) {
-        Ok(s) => s,
-        Err(e) => panic!("{e}"),
-    };
-    let mut k = 0u16;
-    c.bench_function("scanner_scan/memory_bank", |b| {
-        b.iter(|| {
-            // Move a level so the decode and logic see changing values.
-            let ir = bank.input_registers_mut();
-            ir[0] = k % 10_000;
-            ir[1] = 10_000 - k % 10_000;
-            k = k.wrapping_add(7);
-            black_box(scanner.scan(&mut bank, timing::now_ns()))
-        })
-    });
-    let s = scanner.stats();
-    let pct = |h: &runtime::stats::Histogram| h.summary_us();
-    eprintln!(
-        "scanner_scan/memory_bank phases over {} scans (µs): read {:?}\n  logic {:?}\n  write {:?}",
-        s.exec.count(),
-        pct(&s.read),
-        pct(&s.logic),
-        pct(&s.write)
-    );
+    // Without and with a live snapshot attached (published at the end of every scan).
+    for (name, snapshot) in [
+        ("scanner_scan/memory_bank", false),
+        ("scanner_scan/memory_bank+snapshot", true),
+    ] {
+        let mut bank = MemoryBank::for_map(&map);
+        let config = ScanConfig {
+            clock: Clock::Realtime { speed: 1.0 },
+            ..ScanConfig::default()
+        };
+        let mut scanner = match Scanner::new(&map, Rule::new(Default::default()), config) {
+            Ok(s) => s,
+            Err(e) => panic!("{e}"),
+        };
+        if snapshot && let Err(e) = scanner.attach_snapshot(Arc::new(Snapshot::new(&map))) {
+            panic!("{e}");
+        }
+        let mut k = 0u16;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                // Move a level so the decode and logic see changing values.
+                let ir = bank.input_registers_mut();
+                ir[0] = k % 10_000;
+                ir[1] = 10_000 - k % 10_000;
+                k = k.wrapping_add(7);
+                black_box(scanner.scan(&mut bank, timing::now_ns()))
+            })
+        });
+        let s = scanner.stats();
+        let pct = |h: &runtime::stats::Histogram| h.summary_us();
+        eprintln!(
+            "{name} phases over {} scans (µs): read {:?}\n  logic {:?}\n  write {:?}",
+            s.exec.count(),
+            pct(&s.read),
+            pct(&s.logic),
+            pct(&s.write)
+        );
+    }
 }
 
 criterion_group!(benches, control_program, whole_scan_in_memory);

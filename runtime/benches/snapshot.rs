@@ -1,20 +1,16 @@
 //! The cost of the live snapshot for the shipped io_map: one publish (what the scan adds
-//! at its end), one read (what a reader thread pays, off the scan), and a whole scan over
-//! the in-memory register bank without and with a snapshot attached.
+//! at its end) and one read (what a reader thread pays, off the scan). A whole scan with a
+//! snapshot attached is in the `scan_logic` bench.
 //!
 //! Run: `cargo bench -p runtime --bench snapshot`
 
 use core::hint::black_box;
-use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use runtime::control::{InterlockId, Rule};
+use runtime::control::InterlockId;
 use runtime::io_map::IoMap;
 use runtime::process::required_signals;
-use runtime::scan::{Clock, ScanConfig, Scanner};
 use runtime::snapshot::{InterlockLive, Publish, Snapshot, SnapshotView};
-use runtime::timing;
-use runtime::transport::MemoryBank;
 
 fn shipped_map() -> IoMap {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");
@@ -56,39 +52,5 @@ fn publish_and_read(c: &mut Criterion) {
     });
 }
 
-fn scan_with_and_without(c: &mut Criterion) {
-    let map = shipped_map();
-    for attached in [false, true] {
-        let mut bank = MemoryBank::for_map(&map);
-        let config = ScanConfig {
-            clock: Clock::Realtime { speed: 1.0 },
-            ..ScanConfig::default()
-        };
-        let mut scanner = match Scanner::new(&map, Rule::new(Default::default()), config) {
-            Ok(s) => s,
-            Err(e) => panic!("{e}"),
-        };
-        if attached && let Err(e) = scanner.attach_snapshot(Arc::new(Snapshot::new(&map))) {
-            panic!("{e}");
-        }
-        let name = if attached {
-            "scanner_scan/memory_bank+snapshot"
-        } else {
-            "scanner_scan/memory_bank"
-        };
-        let mut k = 0u16;
-        c.bench_function(name, |b| {
-            b.iter(|| {
-                // Move a level so the decode and logic see changing values.
-                let ir = bank.input_registers_mut();
-                ir[0] = k % 10_000;
-                ir[1] = 10_000 - k % 10_000;
-                k = k.wrapping_add(7);
-                black_box(scanner.scan(&mut bank, timing::now_ns()))
-            })
-        });
-    }
-}
-
-criterion_group!(benches, publish_and_read, scan_with_and_without);
+criterion_group!(benches, publish_and_read);
 criterion_main!(benches);

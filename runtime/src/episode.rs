@@ -702,4 +702,65 @@ mod tests {
         assert_eq!(r.device, None);
         assert!(acc.run_device().is_none());
     }
+
+    #[test]
+    fn the_running_episode_has_its_energy_per_litre_so_far() {
+        // 1 s episodes; each drive's meter +1000 counts (0.1 kJ) per scan, so the supply
+        // stations (4 drives) +0.4 kJ per scan; 0.01 L delivered per scan from the second
+        // scan of each episode.
+        let mut acc = EpisodeAccount::new(1.0, RewardWeights::default());
+        let mut at = |k: u32, meters: Option<&MeterCounters>, litres: f64| {
+            acc.scan(
+                f64::from(k) * 0.1,
+                AccountInputs {
+                    meters,
+                    volumes: VolumeEstimates {
+                        delivered_l: litres,
+                        ..VolumeEstimates::default()
+                    },
+                    inputs_good: true,
+                    ..AccountInputs::default()
+                },
+            );
+            acc.running_energy_per_litre_j()
+        };
+        let m = |k: u32| meters(1000 * k, 0, 0, false);
+        // (scan, meters good, litres delivered so far in the run) -> J/L (NaN: none yet)
+        let cases = [
+            (0, true, 0.0, f64::NAN),       // the episode opens: nothing delivered
+            (1, true, 0.0, f64::NAN),       // energy, no litre
+            (2, true, 0.01, 800.0 / 0.01),  // 0.8 kJ over 0.01 L
+            (3, false, 0.02, 800.0 / 0.02), // meters not good: their last good reading
+            (4, true, 0.04, 1600.0 / 0.04),
+            (10, true, 0.10, f64::NAN), // a new episode opens at 1 s
+            (11, true, 0.12, 400.0 / 0.02),
+        ];
+        for (k, good, litres, want) in cases {
+            let reading = m(k);
+            let got = at(k, good.then_some(&reading), litres);
+            if want.is_nan() {
+                assert!(got.is_nan(), "scan {k}: {got}");
+            } else {
+                assert!(
+                    (got - want).abs() <= 1e-9 * want,
+                    "scan {k}: {got} vs {want}"
+                );
+            }
+        }
+        // An episode that opened on meters not good has no energy of its own.
+        let mut acc = EpisodeAccount::new(1.0, RewardWeights::default());
+        let inputs = |meters| AccountInputs {
+            meters,
+            volumes: VolumeEstimates {
+                delivered_l: 1.0,
+                ..VolumeEstimates::default()
+            },
+            inputs_good: true,
+            ..AccountInputs::default()
+        };
+        acc.scan(0.0, inputs(None));
+        let reading = m(5);
+        acc.scan(0.1, inputs(Some(&reading)));
+        assert!(acc.running_energy_per_litre_j().is_nan());
+    }
 }

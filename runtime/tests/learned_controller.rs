@@ -325,3 +325,27 @@ fn a_refused_restore_changes_nothing() {
     assert_eq!(b.counters().skipped_not_good, 0);
     assert_eq!(a.export(), b.export());
 }
+
+#[test]
+fn the_exploration_width_is_the_learners_sigma_and_decays_per_episode() {
+    use runtime::control::{Rule, RuleConfig};
+    use runtime::episode::EpisodeRecord;
+
+    let config = LearnedConfig::default();
+    let h = config.hyper;
+    let (sigma, decay, floor) = (h.sigma, h.sigma_decay, h.sigma_min);
+    let mut l: Box<dyn Controller> = Box::new(Learned::new(config, 1).expect("valid"));
+    // (episodes ended) -> σ (fraction of each action's range), through the Box as the CLI
+    // holds it.
+    let mut want = sigma;
+    for episodes in 0..=3 {
+        let got = l.exploration_sigma().expect("a learner explores");
+        assert!(
+            (got - f64::from(want)).abs() <= 1e-6,
+            "after {episodes} episodes: σ {got} vs {want}"
+        );
+        l.episode_end(&EpisodeRecord::default());
+        want = (want * decay).max(floor);
+    }
+    assert_eq!(Rule::new(RuleConfig::default()).exploration_sigma(), None);
+}

@@ -18,6 +18,7 @@ use runtime::image::Quality;
 use runtime::io_map::IoMap;
 use runtime::process::required_signals;
 use runtime::scan::{Clock, SafeState, ScanConfig, Scanner};
+use runtime::snapshot::{Snapshot, SnapshotView};
 use runtime::timing::RtReport;
 use runtime::transport::{MemoryBank, Transport};
 
@@ -88,6 +89,11 @@ fn losing_one_device_stops_only_the_actuators_that_depend_on_it() {
     let (tx, rx) = events::channel(256);
     let live = Arc::new(LiveStatus::default());
     scanner.attach_monitor(Monitor::new(tx, Arc::clone(&live)));
+    let snapshot = Arc::new(Snapshot::new(&map));
+    scanner
+        .attach_snapshot(Arc::clone(&snapshot))
+        .expect("a snapshot of this map");
+    let mut view = SnapshotView::new(&snapshot);
     let plant = map.device_named("plant").expect("plant");
     let mut k = 0u64;
     // (phase, scans, module 1 connected, belt rpm written, vibration conveyor on): the
@@ -124,6 +130,11 @@ fn losing_one_device_stops_only_the_actuators_that_depend_on_it() {
             (2, &[module_1_link, LinkState::Up][..]),
             "{phase}"
         );
+        // The snapshot has each device's link and the image's tags.
+        assert!(snapshot.read_into(&mut view), "{phase}");
+        let links: Vec<LinkState> = view.devices.iter().map(|d| d.link).collect();
+        assert_eq!(links, [module_1_link, LinkState::Up], "{phase}");
+        assert_eq!(view.tags, scanner.image().tags(), "{phase}");
         // Only module 1's inputs follow its link; the other device's stay good.
         let q1 = scanner.image().quality(level_1);
         assert_eq!(q1.is_good(), connected, "{phase}: {q1:?}");
@@ -272,7 +283,6 @@ fn losing_one_device_stops_only_the_actuators_that_depend_on_it() {
 #[test]
 fn a_snapshot_of_another_map_is_refused() {
     use runtime::scan::SnapshotMismatch;
-    use runtime::snapshot::Snapshot;
 
     let two = two_device_map();
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../io_map.toml");

@@ -50,6 +50,13 @@
 //! ([`crate::process::Fallback`]; no allocation, no logging);
 //! the report counts good scans, scans with a failed request and the failures by kind.
 //!
+//! Live snapshot: with a [`Snapshot`] attached ([`Scanner::attach_snapshot`], refused for a
+//! snapshot of another map: [`SnapshotMismatch`]) each scan ends, after its statistics and
+//! in every clock, by publishing its tags, devices, interlocks, controller and statistics
+//! into it ([`crate::snapshot`]: a seqlock of atomics; the scan never waits for a reader and
+//! allocates nothing; the lateness percentiles are recomputed every
+//! [`crate::snapshot::LATENESS_EVERY_SCANS`] scans).
+//!
 //! End of a run: every output is commanded off and written once; whether the device
 //! confirmed that write is [`RunReport::safe_state`]. When it did not, the actuators are
 //! where the last confirmed write left them until the device's own watchdog acts.
