@@ -18,6 +18,7 @@ use runtime::events::{
 use runtime::io_map::IoMap;
 use runtime::process::required_signals;
 use runtime::scan::{Clock, ScanConfig, Scanner};
+use runtime::snapshot::{Snapshot, SnapshotView};
 use runtime::transport::{MemoryBank, TransportError};
 
 #[path = "support/counting_alloc.rs"]
@@ -198,6 +199,12 @@ fn a_full_queue_drops_and_counts_and_scans_allocate_nothing() {
     let (tx, rx) = events::channel(2);
     let live = Arc::new(LiveStatus::default());
     s.attach_monitor(Monitor::new(tx, Arc::clone(&live)));
+    // A live snapshot too, published by every scan and read after each (neither allocates).
+    let snapshot = Arc::new(Snapshot::new(&map));
+    s.attach_snapshot(Arc::clone(&snapshot))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut view = SnapshotView::new(&snapshot);
+    let mut reads = 0u32;
     let watchdog = watchdog_address(&map);
     let n = allocations(|| {
         for k in 0..3000u32 {
@@ -209,9 +216,13 @@ fn a_full_queue_drops_and_counts_and_scans_allocate_nothing() {
             }
             bank.discrete_inputs_mut()[watchdog] = k % 100 == 50;
             s.scan(&mut bank, u64::from(k));
+            reads += u32::from(snapshot.read_into(&mut view));
         }
     });
-    assert_eq!(n, 0, "allocations in 3000 scans with events");
+    assert_eq!(n, 0, "allocations in 3000 scans with events and a snapshot");
+    assert_eq!(reads, 3000);
+    assert_eq!(view.scan.scans, 3000);
+    assert_eq!(view.scan.comm_lost_cycles, 50 * 5);
     let report = s.report(&bank, Default::default());
     assert!(report.events_dropped > 100, "{}", report.events_dropped);
     assert_eq!(live.read().events_dropped, report.events_dropped);
