@@ -109,9 +109,14 @@ pub fn free_port() -> u16 {
 /// `ecoscan run --quiet` of the `rule` controller against `addr` for `duration_s` plant
 /// seconds at speed 1000, writing its report to `report`.
 pub fn run_rule(addr: &str, duration_s: &str, report: &Path) -> Output {
+    run_rule_on(&io_map_path(), addr, duration_s, report)
+}
+
+/// [`run_rule`] with another map.
+pub fn run_rule_on(map: &Path, addr: &str, duration_s: &str, report: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_ecoscan"))
         .args(["run", "--quiet", "--map"])
-        .arg(io_map_path())
+        .arg(map)
         .args(["--device", addr, "--controller", "rule"])
         .args(["--duration", duration_s, "--speed", "1000", "--report"])
         .arg(report)
