@@ -50,7 +50,10 @@
 pub mod limit;
 pub mod vacuum_pump;
 
-pub use limit::{EnergyLimit, StageLimit, energy_limit, energy_limit_for, energy_limit_j_per_l};
+pub use limit::{
+    Cut, EnergyLimit, StageLimit, direct_cycle_max_l, energy_limit, energy_limit_for,
+    energy_limit_j_per_l, energy_limit_with_peak,
+};
 pub use vacuum_pump::{PumpCurve, PumpModel, VacuumPump};
 
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -285,6 +288,8 @@ pub struct Plant {
     meters: Meters,
     /// Energy (J, as the scenario counts it) each vacuum pump has drawn since switch-on.
     pump_cycle_j: [f64; 2],
+    /// Litres spilled below each vacuum pump since its switch-on.
+    pump_cycle_spilled_l: [f64; 2],
     count_air: bool,
     belt_cannot_stop: bool,
 }
@@ -380,6 +385,7 @@ impl Plant {
             initial_l: 0.0,
             meters: Meters::default(),
             pump_cycle_j: [0.0; 2],
+            pump_cycle_spilled_l: [0.0; 2],
             count_air: scenario.count_air,
             belt_cannot_stop: scenario.faults.belt_conveyor_cannot_stop,
         };
@@ -452,6 +458,15 @@ impl Plant {
     /// it is the cycle in progress: evaluation only (an energy account valuing it at cost).
     pub fn pump_cycle_energy_j(&self) -> [f64; 2] {
         self.pump_cycle_j
+    }
+
+    /// Litres spilled anywhere below each vacuum pump (the storages it feeds, directly or
+    /// through the stages after it: buffer 2, mini hopper 2 and dosing buffer 3 for pump 1,
+    /// dosing buffer 3 for pump 2) since it was switched on; 0 for a pump that is off.
+    /// Evaluation only: [`VacuumPump::cycle_conveyed_l`] less this is what a cycle has moved
+    /// that a bound on delivered litres may count (a spilled litre is never delivered).
+    pub fn pump_cycle_spilled_below_l(&self) -> [f64; 2] {
+        self.pump_cycle_spilled_l
     }
 
     /// Material in the plant at time 0 (L).
@@ -623,6 +638,7 @@ impl Plant {
 
     /// Advance the plant by one integration step with the commands set.
     pub fn step(&mut self) {
+        let spilled_before = self.meters.spilled_l;
         if self.next_change < self.changes.len() {
             self.apply_due_changes();
         }
@@ -799,6 +815,21 @@ impl Plant {
         ] {
             let j = &mut self.pump_cycle_j[k];
             *j = if on { *j + (w + air_w(air)) * dt } else { 0.0 };
+        }
+        let (s0, s1) = (&spilled_before, &self.meters.spilled_l);
+        let below = [
+            (s1.buffer_2 - s0.buffer_2)
+                + (s1.mini_hopper_2 - s0.mini_hopper_2)
+                + (s1.buffer_3 - s0.buffer_3),
+            s1.buffer_3 - s0.buffer_3,
+        ];
+        for ((spilled, on), below) in self
+            .pump_cycle_spilled_l
+            .iter_mut()
+            .zip([c.vacuum_pump_1_on, c.vacuum_pump_2_on])
+            .zip(below)
+        {
+            *spilled = if on { *spilled + below } else { 0.0 };
         }
 
         self.steps += 1;

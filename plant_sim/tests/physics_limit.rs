@@ -3,7 +3,8 @@
 
 use plant_sim::params::Params;
 use plant_sim::plant::{
-    Commands, Plant, PumpModel, energy_limit, energy_limit_for, energy_limit_j_per_l,
+    Commands, Cut, Plant, PumpModel, direct_cycle_max_l, energy_limit, energy_limit_for,
+    energy_limit_j_per_l, energy_limit_with_peak,
 };
 use plant_sim::scenario::Scenario;
 
@@ -78,48 +79,176 @@ fn drifted_pumps_change_the_limit() {
 
 #[test]
 fn direct_pump_limit_by_hand() {
-    // Constant-rate pumps: P / (f·q̄) and air / (f·q̄), the evacuation amortised over an
-    // unbounded cycle; the other stages as for the container model.
+    // Constant-rate pumps (rate r, evacuation d): the best cycle is bounded by the first cut
+    // of the flow path slower than the pump, V* = r·(S + ρ·d)/(r − ρ), and costs
+    // P·(1/r + d/V*) per litre; the other stages as for the container model.
     let p = Params::default();
     let air_w = 1.0 / 3600.0 * 0.11 * 3.6e6; // 1 Nm³/h = 110 W electrical equivalent
+    let belt = 1850.0 * 0.01 / 60.0; // L/s at the top speed
+    let v = |r: f64, d: f64, s: f64, rho: f64| r * (s + rho * d) / (r - rho);
+    // Pump 1 (0.53 L/s, 0.567 s): every cut (S, ρ) slower than it, by hand; the supply
+    // (1 L/s) is faster. Mini hopper 1 with the belt binds.
+    let pump_1_cuts = [
+        ("mini hopper 1 + belt", 9.1, belt, 22.175_8),
+        ("buffer 2 + vibration conveyor", 17.42, 0.40, 71.945),
+        ("+ mini hopper 2 + pump 2", 17.42 + 9.1, 0.373, 90.240),
+        (
+            "+ dosing buffer 3 + demand",
+            17.42 + 9.1 + 17.42,
+            0.1,
+            54.2285,
+        ),
+    ];
+    // Pump 2 (0.373 L/s, 0.979 s): the vibration conveyor (0.40), pump 1 (0.53) and the
+    // supply are faster; the dosing buffer drained by the demand binds.
+    let pump_2_cuts = [
+        (
+            "mini hoppers 2, 1 + buffer 2 + belt",
+            9.1 + 17.42 + 9.1,
+            belt,
+            207.1988,
+        ),
+        ("dosing buffer 3 + demand", 17.42, 0.1, 23.9347),
+    ];
+    for (r, d, cuts) in [
+        (0.53, 0.567, &pump_1_cuts[..]),
+        (0.373, 0.979, &pump_2_cuts[..]),
+    ] {
+        for (name, s, rho, litres) in cuts {
+            assert!(
+                (v(r, d, *s, *rho) - litres).abs() < 1e-3,
+                "{name}: {}",
+                v(r, d, *s, *rho)
+            );
+        }
+    }
+    let (v1, v2) = (v(0.53, 0.567, 9.1, belt), v(0.373, 0.979, 17.42, 0.1));
     let container = energy_limit(&p, 0.1, true);
     let direct = energy_limit_for(&p, PumpModel::Direct, 0.1, true);
-    for (got, e, a) in [
-        (direct.vacuum_pump_1, 305.0 / 0.53, air_w / 0.53),
-        (direct.vacuum_pump_2, 456.0 / 0.373, air_w / 0.373),
+    for (got, watts, r, d, litres, best_on) in [
+        (
+            direct.vacuum_pump_1,
+            305.0,
+            0.53,
+            0.567,
+            v1,
+            direct.vacuum_pump_1_best_on_s,
+        ),
+        (
+            direct.vacuum_pump_2,
+            456.0,
+            0.373,
+            0.979,
+            v2,
+            direct.vacuum_pump_2_best_on_s,
+        ),
     ] {
-        assert!(close(got.electrical_j_per_l, e), "{got:?} vs {e}");
-        assert!(close(got.air_j_per_l, a), "{got:?} vs {a}");
+        let per_w = 1.0 / r + d / litres;
+        assert!(close(got.electrical_j_per_l, watts * per_w), "{got:?}");
+        assert!(close(got.air_j_per_l, air_w * per_w), "{got:?}");
+        assert!(close(best_on, d + litres / r), "{best_on}");
     }
-    assert_eq!(direct.vacuum_pump_1_best_on_s, f64::INFINITY);
-    assert_eq!(direct.vacuum_pump_2_best_on_s, f64::INFINITY);
+    // In numbers (J/L, s): pump 1 575.47 + 7.80 = 583.27 (air 210.36) after 42.41 s on;
+    // pump 2 1222.52 + 18.65 = 1241.17 (air 299.41) after 65.15 s on.
+    for (got, want) in [
+        (direct.vacuum_pump_1.electrical_j_per_l, 583.270),
+        (direct.vacuum_pump_1.air_j_per_l, 210.360),
+        (direct.vacuum_pump_2.electrical_j_per_l, 1241.171),
+        (direct.vacuum_pump_2.air_j_per_l, 299.405),
+        (direct.vacuum_pump_1_best_on_s, 42.408),
+        (direct.vacuum_pump_2_best_on_s, 65.147),
+    ] {
+        assert!((got - want).abs() < 1e-3, "{got} vs {want}");
+    }
     for ((_, c), (_, d)) in [0, 2, 4].map(|i| (container.stages()[i], direct.stages()[i])) {
         assert_eq!(c, d);
     }
-    // The figures in numbers (J/L), rounded: pumps 575.47 + 1222.52 electrical,
-    // 207.55 + 294.91 air; with the other stages of `energy_limit_by_hand`: 3254.57 electrical, 639.95 air.
+    // With the other stages of `energy_limit_by_hand`: 3281.02 J/L electrical, 647.26 air
+    // (was 3254.57 and 639.95 with the evacuation amortised over an endless cycle).
     let electrical =
         direct.total_j_per_l() - direct.stages().iter().map(|s| s.1.air_j_per_l).sum::<f64>();
-    assert!((electrical - 3254.57).abs() < 0.01, "{electrical}");
+    assert!((electrical - 3281.02).abs() < 0.01, "{electrical}");
     assert!(
-        (direct.total_j_per_l() - 3254.57 - 639.95).abs() < 0.01,
+        (direct.total_j_per_l() - 3281.02 - 647.26).abs() < 0.01,
         "{}",
         direct.total_j_per_l()
     );
-    // The default is the container model.
+    // The default is the container model, which no cut or demand peak moves.
     assert_eq!(
         energy_limit_for(&p, PumpModel::Container, 0.1, true),
         container
     );
-    // Drift scales the rate: pump 1 at 1.3×.
-    let drift = Params {
-        vacuum_pump_1_flow_factor: 1.3,
+    assert_eq!(
+        energy_limit_with_peak(&p, PumpModel::Container, 0.1, 0.15, true),
+        container
+    );
+}
+
+#[test]
+fn direct_pump_limit_edges() {
+    let p = Params::default();
+    let at = |p: &Params, demand: f64, peak: f64| {
+        energy_limit_with_peak(p, PumpModel::Direct, demand, peak, false)
+    };
+    // A higher demand peak drains dosing buffer 3 faster: pump 2's best cycle is longer and
+    // cheaper (pump 1's binding cut is upstream, unmoved); a peak below the demand is the
+    // demand; the rotary feeder's figure is the demand's.
+    let (plain, peaked) = (at(&p, 0.1, 0.1), at(&p, 0.1, 0.15));
+    assert!(peaked.vacuum_pump_2.electrical_j_per_l < plain.vacuum_pump_2.electrical_j_per_l);
+    assert!(peaked.vacuum_pump_2_best_on_s > plain.vacuum_pump_2_best_on_s);
+    assert_eq!(peaked.vacuum_pump_1, plain.vacuum_pump_1);
+    assert_eq!(peaked.rotary_feeder, plain.rotary_feeder);
+    assert_eq!(at(&p, 0.1, 0.05), plain);
+    // Pump 2 at 0.7× (0.2611 L/s) under a 0.28 L/s demand: every cut around it is at least
+    // as fast, so nothing bounds its cycle: P/r, the best on-time infinite.
+    let slow = Params {
+        vacuum_pump_2_flow_factor: 0.7,
         ..Params::default()
     };
-    let d = energy_limit_for(&drift, PumpModel::Direct, 0.1, false);
+    let unbounded = at(&slow, 0.28, 0.28);
+    assert_eq!(unbounded.vacuum_pump_2_best_on_s, f64::INFINITY);
     assert!(close(
-        d.vacuum_pump_1.electrical_j_per_l,
-        305.0 / (1.3 * 0.53)
+        unbounded.vacuum_pump_2.electrical_j_per_l,
+        456.0 / (0.7 * 0.373)
+    ));
+    // A pump that cannot convey: infinite J/L, never a panic; no evacuation: P/r.
+    let stopped = Params {
+        vacuum_pump_1_flow_factor: 0.0,
+        ..Params::default()
+    };
+    assert_eq!(
+        at(&stopped, 0.1, 0.1).vacuum_pump_1.electrical_j_per_l,
+        f64::INFINITY
+    );
+    let instant = Params {
+        vacuum_pump_1_evacuation_s: 0.0,
+        ..Params::default()
+    };
+    assert!(close(
+        at(&instant, 0.1, 0.1).vacuum_pump_1.electrical_j_per_l,
+        305.0 / 0.53
+    ));
+    // The cut function alone: no cut, a faster cut, a NaN cut: unbounded; one cut by hand.
+    let cut = |litres: f64, rate_l_per_s: f64| Cut {
+        litres,
+        rate_l_per_s,
+    };
+    assert_eq!(direct_cycle_max_l(0.5, 1.0, &[]), f64::INFINITY);
+    assert_eq!(
+        direct_cycle_max_l(0.5, 1.0, &[cut(10.0, 0.5)]),
+        f64::INFINITY
+    );
+    assert_eq!(
+        direct_cycle_max_l(0.5, 1.0, &[cut(f64::NAN, 0.1)]),
+        f64::INFINITY
+    );
+    assert_eq!(
+        direct_cycle_max_l(0.0, 1.0, &[cut(10.0, 0.1)]),
+        f64::INFINITY
+    );
+    assert!(close(
+        direct_cycle_max_l(0.5, 1.0, &[cut(10.0, 0.1), cut(20.0, 0.2)]),
+        0.5 * 10.1 / 0.4
     ));
 }
 

@@ -8,12 +8,15 @@
 //! times the litres `V_k` it moved there: the belt, the vibration conveyor and the rotary
 //! feeder at any operating point (the feeder's figure is fixed by the demand; a feeder
 //! turning over an empty buffer spends without delivering), and a vacuum pump up to the
-//! change of `h = E_cycle − L_p·V_cycle` of its cycle in progress ([`super::PumpCycle`]):
-//! `h` rises at `P − L_p·q(τ)` while the pump is on, is ≥ 0 all through a cycle (a convex
+//! change of `h = E_cycle − L_p·V_cycle` of its cycle in progress ([`super::PumpCycle`];
+//! `V_cycle` the litres the cycle drew less those spilled below it since it began): `h`
+//! rises at `P − L_p·q(τ)` while the pump is on, is ≥ 0 all through a cycle (a convex
 //! conveyed volume makes `V(τ)/(d + τ)` rise until the container is full, where it equals
-//! the best `1/L_p` per watt; for a constant-rate pump `h = P·d` once conveying), and a
-//! discharge only drops it to 0. The litres each stage moved are the delivered litres `D`
-//! plus the growth of the stock below it, so summing over the stages gives
+//! the best `1/L_p` per watt; a constant-rate pump's cycle keeps at most
+//! `U(T) = min(r·(T − d), S_k + ρ_k·T)` litres after `T` s on, and `L_p` is the least
+//! `P·T/U(T)`, `plant_sim::plant::limit`), and a switch-off only drops it to 0. The litres
+//! each stage moved and kept are at least the delivered litres `D` plus the growth of the
+//! stock below it (the rest spilled), so summing over the stages gives
 //! `E ≥ L·D + W(end) − W(start)`, `L` the segment's limit and `W` the stock's embodied energy
 //! with the cycles in progress at cost ([`super::Stock::embodied_kj`]). Hence the corrected
 //! energy `E + W(start) − W(end)` is at least `L·D`, and over a window of several segments,

@@ -11,11 +11,17 @@
 //! several of them is the demand-weighted, time-integrated bound
 //! `∫ L(t)·q(t) dt / ∫ q(t) dt` ([`window_limit_j_per_l`]), since each litre must be moved at
 //! the best specific energy of the plant in force when it is delivered (the rotary feeder's
-//! J/L depends on the demand; a change moves every stage's). How stock carried across a
-//! boundary is valued is [`super::ledger`]'s part.
+//! J/L depends on the demand; a change moves every stage's). A direct pump's best cycle
+//! depends on the demand too (the dosing buffer drains at it while the pump fills,
+//! `plant_sim::plant::limit`), and a cycle may run on across a demand change: each point
+//! carries the highest demand in force since the run began ([`OperatingPoint::peak_demand_l_per_s`]),
+//! at which a cycle ending there may have been drained. How stock carried across a boundary
+//! is valued is [`super::ledger`]'s part.
 
 use plant_sim::params::Params;
-use plant_sim::plant::{EnergyLimit, PumpCurve, PumpModel, energy_limit_for};
+use plant_sim::plant::{
+    EnergyLimit, PumpCurve, PumpModel, energy_limit_for, energy_limit_with_peak,
+};
 use plant_sim::scenario::{Demand, Scenario};
 
 /// A plant and its demand at one time of a scenario.
@@ -25,6 +31,9 @@ pub struct OperatingPoint {
     pub params: Params,
     /// The demand on the rotary feeder then, demand factor applied (L/s).
     pub demand_l_per_s: f64,
+    /// The highest demand (L/s, demand factor applied) in force from plant time 0 until then:
+    /// what a pump cycle in progress may have been drained at.
+    pub peak_demand_l_per_s: f64,
     /// The scenario's kind of vacuum pump (fixed for a run).
     pub pump_model: PumpModel,
 }
@@ -32,9 +41,11 @@ pub struct OperatingPoint {
 impl OperatingPoint {
     /// At plant time 0.
     pub fn initial(s: &Scenario) -> OperatingPoint {
+        let demand_l_per_s = s.demand.at(0.0) * s.params.demand_factor;
         OperatingPoint {
             params: s.params,
-            demand_l_per_s: s.demand.at(0.0) * s.params.demand_factor,
+            demand_l_per_s,
+            peak_demand_l_per_s: demand_l_per_s,
             pump_model: s.pump_model,
         }
     }
@@ -47,19 +58,27 @@ impl OperatingPoint {
             c.params.apply(&mut params);
         }
         let t = s.changes.last().map_or(0.0, |c| c.at_s + 1.0);
+        let demand_l_per_s = s.demand.at(t) * params.demand_factor;
+        let peak_demand_l_per_s = Segment::of(s)
+            .iter()
+            .filter(|g| g.from_s <= t)
+            .map(|g| g.point.peak_demand_l_per_s)
+            .fold(demand_l_per_s, f64::max);
         OperatingPoint {
             params,
-            demand_l_per_s: s.demand.at(t) * params.demand_factor,
+            demand_l_per_s,
+            peak_demand_l_per_s,
             pump_model: s.pump_model,
         }
     }
 
     /// The energy limit here, with or without instrument air.
     pub fn limit(&self, count_air: bool) -> EnergyLimit {
-        energy_limit_for(
+        energy_limit_with_peak(
             &self.params,
             self.pump_model,
             self.demand_l_per_s,
+            self.peak_demand_l_per_s,
             count_air,
         )
     }
@@ -95,7 +114,8 @@ fn applied_at(at_s: f64, step_s: f64) -> f64 {
 
 impl Segment {
     /// The segments of a scenario in time order, the first from time 0: a new one at every
-    /// `[[change]]` and every demand schedule point (before the first point the demand is 0).
+    /// `[[change]]` and every demand schedule point (before the first point the demand is 0),
+    /// each with the highest demand of the segments up to it as its peak.
     pub fn of(s: &Scenario) -> Vec<Segment> {
         let step = s.params.step_s;
         let changes: Vec<f64> = s.changes.iter().map(|c| applied_at(c.at_s, step)).collect();
@@ -133,9 +153,15 @@ impl Segment {
                     point: OperatingPoint {
                         params,
                         demand_l_per_s: demand * params.demand_factor,
+                        peak_demand_l_per_s: demand * params.demand_factor,
                         pump_model: s.pump_model,
                     },
                 }
+            })
+            .scan(0.0_f64, |peak, mut seg| {
+                *peak = peak.max(seg.point.demand_l_per_s);
+                seg.point.peak_demand_l_per_s = *peak;
+                Some(seg)
             })
             .collect()
     }

@@ -13,10 +13,10 @@
 //! of a cycle would otherwise get the cheap end of that cycle without its evacuation, and a
 //! fixed program could measure below the energy limit (by up to 0.5 kJ for pump 1 and
 //! 1.3 kJ for pump 2 per window end, nominally). With the cycle at cost, each pump's
-//! energy in any window is at least its best J/L times the litres it moved plus the change
-//! of `energy − best·conveyed` of its cycle in progress (that term is ≥ 0 during a cycle and
-//! a discharge only drops it to 0), which is what makes the corrected figure a bound
-//! ([`super::ledger`] has the whole argument).
+//! energy in any window is at least its best J/L times the litres it moved and kept (not
+//! spilled below it) plus the change of `energy − best·kept` of its cycle in progress (that
+//! term is ≥ 0 during a cycle and a switch-off only drops it to 0), which is what makes the
+//! corrected figure a bound ([`super::ledger`] has the whole argument).
 //!
 //! Two views of the stock: the simulator's ground truth ([`Stock`] built from its
 //! inventory; `ecoscan train`), and what the level sensors of the scan's image show
@@ -60,7 +60,9 @@ impl StageValues {
 pub struct PumpCycle {
     /// Energy the pump has drawn since switch-on, as the scenario counts it (kJ).
     pub energy_kj: f64,
-    /// Litres it has drawn from its mini hopper since switch-on (L).
+    /// Litres it has drawn from its mini hopper since switch-on, less the litres spilled
+    /// below it since then (L): what a bound on delivered litres may count of the cycle
+    /// (`plant_sim::plant::Plant::pump_cycle_spilled_below_l`).
     pub conveyed_l: f64,
 }
 
@@ -99,6 +101,7 @@ impl Stock {
     pub fn of_plant(plant: &Plant) -> Stock {
         let (p1, p2) = plant.pumps();
         let j = plant.pump_cycle_energy_j();
+        let spilled = plant.pump_cycle_spilled_below_l();
         let cycle = |energy_j: f64, conveyed_l: f64| PumpCycle {
             energy_kj: energy_j / 1000.0,
             conveyed_l,
@@ -106,8 +109,8 @@ impl Stock {
         Stock::of_inventory(
             &plant.inventory(),
             [
-                cycle(j[0], p1.cycle_conveyed_l),
-                cycle(j[1], p2.cycle_conveyed_l),
+                cycle(j[0], p1.cycle_conveyed_l - spilled[0]),
+                cycle(j[1], p2.cycle_conveyed_l - spilled[1]),
             ],
         )
     }

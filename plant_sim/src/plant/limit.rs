@@ -14,14 +14,33 @@
 //!   until the container is full (nominally pump 1: 305 W·4.575 s / 2.124 L = 656.9 J/L;
 //!   pump 2: 456 W·9.5 s / 3.178 L = 1363.0 J/L, plus air at the same on-time);
 //! * vacuum pumps of the direct model ([`super::PumpModel::Direct`], constant rate `r = f·q̄`
-//!   after the evacuation `d`): a cycle of on-time `T` moves `r·(T − d)` for `P·T`, whose
-//!   J/L `P·T/(r·(T − d))` falls towards `P/r` as `T` grows. The limit takes that infimum,
-//!   i.e. it assumes the evacuation is amortised over an unbounded cycle: a bound no
-//!   controller beats, though none reaches it, since every finite cycle conveying `V` pays
-//!   `P·d/V` more (a cycle filling buffer 2's whole 17.42 L adds 305 W·0.567 s/17.42 L =
-//!   9.9 J/L for pump 1). Nominally pump 1: 305 W / 0.53 L/s = 575.5 J/L; pump 2:
-//!   456 W / 0.373 L/s = 1222.5 J/L, air likewise `air/r`; the best on-time is reported as
-//!   infinite;
+//!   after the evacuation `d`): a cycle of on-time `T` costs `P·T` and draws at most
+//!   `r·(T − d)`, so the longer the cycle the less the evacuation weighs. What bounds a cycle
+//!   is the plant around the pump, not a controller's switch: take any cut of the flow path
+//!   between the pump and an element that moves at most `ρ` L/s, holding at most `S` litres
+//!   in the storages between them (their capacities). During the cycle the mass balances
+//!   (eq. 25–30) over those storages give: what the pump draws is at most what they held plus
+//!   what flowed in, `S + ρ·T` (upstream cuts: mini hopper 1 with the belt at its top speed,
+//!   buffer 1 with the supply; for pump 2 mini hopper 2 with the vibration conveyor, then
+//!   buffer 2 with pump 1, ...), and what it draws and is not spilled below it is at most the
+//!   room below plus what flowed out, `S + ρ·T` again (downstream cuts: buffer 2 with the
+//!   vibration conveyor, mini hopper 2 with pump 2, dosing buffer 3 with the rotary feeder,
+//!   which delivers at most the demand). So a cycle's useful litres are at most
+//!   `U(T) = min(r·(T − d), min_k S_k + ρ_k·T)`, and its J/L at least `P·T/U(T)`. Below the
+//!   first cut's on-time `T* = min_k (S_k + r·d)/(r − ρ_k)` (cuts with `ρ_k < r`; no other
+//!   cut ever binds) `P·T/(r·(T − d))` falls; above it `P·T/(S_k + ρ_k·T)` rises, since
+//!   `S_k > 0`. The best cycle is therefore `T*`, moving `V* = r·(T* − d)`, i.e.
+//!   `V* = min_k r·(S_k + ρ_k·d)/(r − ρ_k)` and a best J/L of `P·(1/r + d/V*)` (air
+//!   likewise, same on-time). No cut below the pump's rate (a downstream that drains as fast
+//!   as the pump fills and a source that refills as fast) leaves `V*` and `T*` infinite and
+//!   the best `P/r`. These are the plant's geometry and rates, not ecoscan's interlocks (a
+//!   full switch is a sensor; the overflow is physical), so they bind every controller.
+//!   Nominally (0.1 L/s): pump 1's mini hopper with the belt, 9.1 L + 0.3083 L/s, gives
+//!   `T*` = 42.39 s, `V*` = 22.17 L: 575.5 + 7.80 = 583.3 J/L (air 207.5 + 2.81); pump 2's
+//!   dosing buffer with the demand, 17.42 L + 0.1 L/s, gives `T*` = 65.07 s,
+//!   `V*` = 23.91 L: 1222.5 + 18.67 = 1241.2 J/L (air 294.9 + 4.50). Since the demand may
+//!   change during a cycle, the downstream cuts drain at the highest demand that can have
+//!   been in force during it ([`energy_limit_with_peak`]);
 //! * rotary feeder: its speed follows the demand (`n = q/α_rot`), so it is not a control
 //!   choice; below its minimum speed it runs intermittently at the minimum speed, which has
 //!   the minimum speed's specific energy.
@@ -64,9 +83,10 @@ pub struct EnergyLimit {
     pub rotary_feeder: StageLimit,
     /// Belt conveyor speed (rpm) at which its best is reached.
     pub belt_conveyor_best_rpm: f64,
-    /// Vacuum pump 1 on-time of the best cycle (s); infinite for the direct model.
+    /// Vacuum pump 1 on-time of the best cycle (s): the container's full time, or the direct
+    /// model's `T*` (infinite when no cut of the plant bounds its cycle).
     pub vacuum_pump_1_best_on_s: f64,
-    /// Vacuum pump 2 on-time of the best cycle (s); infinite for the direct model.
+    /// Vacuum pump 2 on-time of the best cycle (s), as for pump 1.
     pub vacuum_pump_2_best_on_s: f64,
     /// Whether the totals count air.
     pub count_air: bool,
@@ -100,12 +120,100 @@ pub fn energy_limit(params: &Params, demand_l_per_s: f64, count_air: bool) -> En
     energy_limit_for(params, PumpModel::Container, demand_l_per_s, count_air)
 }
 
-/// The energy limit with its per-stage breakdown for a demand (L/s, after any demand
-/// factor), with or without instrument air, for pumps of kind `pump_model`.
+/// The energy limit with its per-stage breakdown for a constant demand (L/s, after any
+/// demand factor), with or without instrument air, for pumps of kind `pump_model`:
+/// [`energy_limit_with_peak`] with the demand as its own peak.
 pub fn energy_limit_for(
     params: &Params,
     pump_model: PumpModel,
     demand_l_per_s: f64,
+    count_air: bool,
+) -> EnergyLimit {
+    energy_limit_with_peak(
+        params,
+        pump_model,
+        demand_l_per_s,
+        demand_l_per_s,
+        count_air,
+    )
+}
+
+/// A cut of the flow path next to a direct pump (the module header): at most `litres` held
+/// in the storages between the pump and an element moving at most `rate_l_per_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cut {
+    /// Capacity of the storages between the pump and the element (L).
+    pub litres: f64,
+    /// The element's highest rate (L/s).
+    pub rate_l_per_s: f64,
+}
+
+/// The largest useful volume (L) of one cycle of a pump conveying at `rate_l_per_s` after an
+/// evacuation of `evacuation_s`, bounded by `cuts`: `min_k r·(S_k + ρ_k·d)/(r − ρ_k)` over the
+/// cuts slower than the pump (the module header); infinite when none is, or when the pump
+/// cannot convey. Never panics; a cut whose figures are not non-negative numbers is ignored
+/// (which only loosens the bound).
+pub fn direct_cycle_max_l(rate_l_per_s: f64, evacuation_s: f64, cuts: &[Cut]) -> f64 {
+    let (r, d) = (rate_l_per_s, evacuation_s.max(0.0));
+    if !(r > 0.0 && r.is_finite()) {
+        return f64::INFINITY;
+    }
+    cuts.iter()
+        .filter(|c| c.litres >= 0.0 && c.rate_l_per_s >= 0.0 && c.rate_l_per_s < r)
+        .map(|c| r * (c.litres + c.rate_l_per_s * d) / (r - c.rate_l_per_s))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The cuts around vacuum pump 1 and 2 of the direct model (the module header), downstream
+/// cuts draining at `drain_l_per_s` out of dosing buffer 3.
+fn direct_cuts(p: &Params, rates: [f64; 2], drain_l_per_s: f64) -> [[Cut; 5]; 2] {
+    let cut = |litres: f64, rate_l_per_s: f64| Cut {
+        litres,
+        rate_l_per_s,
+    };
+    let belt = p.belt_conveyor_flow_l_per_s(p.belt_conveyor_max_rpm);
+    let (b1, h1, b2, h2, b3) = (
+        p.buffer_1_capacity_l,
+        p.mini_hopper_1_capacity_l,
+        p.buffer_2_capacity_l,
+        p.mini_hopper_2_capacity_l,
+        p.buffer_3_capacity_l,
+    );
+    let vib = p.vibration_conveyor_l_per_s;
+    [
+        [
+            // Source: mini hopper 1 refilled by the belt, then buffer 1 by the supply.
+            cut(h1, belt),
+            cut(h1 + b1, p.supply_l_per_s),
+            // Below: buffer 2 drained by the vibration conveyor, then mini hopper 2 by pump 2,
+            // then dosing buffer 3 by the rotary feeder.
+            cut(b2, vib),
+            cut(b2 + h2, rates[1]),
+            cut(b2 + h2 + b3, drain_l_per_s),
+        ],
+        [
+            // Source: mini hopper 2 refilled by the vibration conveyor, then buffer 2 by
+            // pump 1, mini hopper 1 by the belt, buffer 1 by the supply.
+            cut(h2, vib),
+            cut(h2 + b2, rates[0]),
+            cut(h2 + b2 + h1, belt),
+            cut(h2 + b2 + h1 + b1, p.supply_l_per_s),
+            // Below: dosing buffer 3 drained by the rotary feeder.
+            cut(b3, drain_l_per_s),
+        ],
+    ]
+}
+
+/// The energy limit with its per-stage breakdown for a demand (L/s, after any demand
+/// factor), with or without instrument air, for pumps of kind `pump_model`, when the demand
+/// may have been as high as `peak_demand_l_per_s` during a pump cycle in progress (the
+/// highest demand since the run began: a direct pump's downstream cuts drain at it; the
+/// larger of the two counts). The rotary feeder's figure is the demand's.
+pub fn energy_limit_with_peak(
+    params: &Params,
+    pump_model: PumpModel,
+    demand_l_per_s: f64,
+    peak_demand_l_per_s: f64,
     count_air: bool,
 ) -> EnergyLimit {
     let p = params;
@@ -120,37 +228,42 @@ pub fn energy_limit_for(
             if b.1 < a.1 { b } else { a }
         });
 
-    let pump = |c: PumpCurve, power_w: f64, air_nm3_per_h: f64| match pump_model {
-        PumpModel::Container => {
-            let t = c.full_after_s();
-            let stage = StageLimit {
-                electrical_j_per_l: per_l(power_w * t, c.capacity_l),
-                air_j_per_l: per_l(air(air_nm3_per_h) * t, c.capacity_l),
-            };
-            (t, stage)
-        }
-        PumpModel::Direct => {
-            let rate = c.flow_factor * c.average_flow_l_per_s;
-            let stage = StageLimit {
-                electrical_j_per_l: per_l(power_w, rate),
-                air_j_per_l: per_l(air(air_nm3_per_h), rate),
-            };
-            (f64::INFINITY, stage)
-        }
-    };
-    let (t1, pump_1) = pump(
-        PumpCurve::vacuum_pump_1(p),
-        p.vacuum_pump_1_power_w,
-        p.vacuum_pump_1_air_nm3_per_h,
-    );
-    let (t2, pump_2) = pump(
-        PumpCurve::vacuum_pump_2(p),
-        p.vacuum_pump_2_power_w,
-        p.vacuum_pump_2_air_nm3_per_h,
-    );
-
     let q_min = p.rotary_feeder_min_rpm * p.rotary_feeder_l_per_s_per_rpm;
     let q_max = p.rotary_feeder_max_rpm * p.rotary_feeder_l_per_s_per_rpm;
+    // The feeder delivers at most the demand, and never more than at its top speed.
+    let drain = demand_l_per_s.max(peak_demand_l_per_s).clamp(0.0, q_max);
+    let curves = [PumpCurve::vacuum_pump_1(p), PumpCurve::vacuum_pump_2(p)];
+    let rates = curves.map(|c| c.flow_factor * c.average_flow_l_per_s);
+    let cuts = direct_cuts(p, rates, drain);
+
+    let pump = |k: usize, power_w: f64, air_nm3_per_h: f64| {
+        let c = curves[k];
+        // The best cycle's on-time, and the (seconds, litres) its J/L is taken over: an
+        // unbounded direct cycle amortises its evacuation away, leaving `P/r` per second.
+        let (t, (s, litres)) = match pump_model {
+            PumpModel::Container => {
+                let t = c.full_after_s();
+                (t, (t, c.capacity_l))
+            }
+            PumpModel::Direct => {
+                let v = direct_cycle_max_l(rates[k], c.evacuation_s, &cuts[k]);
+                if v.is_finite() {
+                    let t = c.evacuation_s + v / rates[k];
+                    (t, (t, v))
+                } else {
+                    (f64::INFINITY, (1.0, rates[k]))
+                }
+            }
+        };
+        let stage = StageLimit {
+            electrical_j_per_l: per_l(power_w * s, litres),
+            air_j_per_l: per_l(air(air_nm3_per_h) * s, litres),
+        };
+        (t, stage)
+    };
+    let (t1, pump_1) = pump(0, p.vacuum_pump_1_power_w, p.vacuum_pump_1_air_nm3_per_h);
+    let (t2, pump_2) = pump(1, p.vacuum_pump_2_power_w, p.vacuum_pump_2_air_nm3_per_h);
+
     let q = demand_l_per_s.clamp(q_min, q_max);
     let rpm = q / p.rotary_feeder_l_per_s_per_rpm;
 
