@@ -88,6 +88,15 @@ impl Ledger {
         ledger
     }
 
+    /// Start the account afresh at `now`: what happened before it is no episode's. For the
+    /// sample at which the runtime's first episode opens (its first reading of the meters,
+    /// one scan after the run began), so that energy and stock cover the same plant time.
+    pub fn restart(&mut self, now: Sample) {
+        self.last = now;
+        self.open = EpisodeAccount::default();
+        self.advance(now.time_s);
+    }
+
     /// Plant time (s) of the next segment boundary (infinite after the last).
     pub fn next_boundary_s(&self) -> f64 {
         self.segments

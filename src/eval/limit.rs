@@ -357,14 +357,55 @@ mod tests {
         let container =
             plant_sim::plant::energy_limit_j_per_l(&s.params, p.demand_l_per_s, s.count_air);
         assert_eq!(p.limit(s.count_air).total_j_per_l(), direct.total_j_per_l());
-        // 3894.5 J/L against 4179.6 J/L for container pumps (README, the simulator).
+        // 3928.3 J/L against 4179.6 J/L for container pumps (README, the simulator).
         assert!(
-            close(direct.total_j_per_l(), 3894.5) || (direct.total_j_per_l() - 3894.5).abs() < 0.1
+            (direct.total_j_per_l() - 3928.3).abs() < 0.1,
+            "{}",
+            direct.total_j_per_l()
         );
         assert!(direct.total_j_per_l() < container);
         assert_eq!(
             p.attainable_j_per_l(s.count_air, [15.0, 15.0]),
             direct.total_j_per_l()
         );
+    }
+
+    #[test]
+    fn each_segment_carries_the_highest_demand_so_far() {
+        // 0.06 -> 0.13 -> 0.09 L/s, and a demand factor of 1.2 from 100 s.
+        let s = Scenario::from_toml_str(
+            "pump_model = \"direct\"\n[demand]\nschedule = [{ from_s = 0.0, l_per_s = 0.06 }, \
+             { from_s = 50.0, l_per_s = 0.13 }, { from_s = 80.0, l_per_s = 0.09 }]\n\
+             [[change]]\nat_s = 100.0\n[change.params]\ndemand_factor = 1.2\n",
+            "test",
+        )
+        .expect("valid");
+        let segs = Segment::of(&s);
+        // (from, demand, peak)
+        let want = [
+            (0.0, 0.06, 0.06),
+            (50.0, 0.13, 0.13),
+            (80.0, 0.09, 0.13),
+            (100.0, 0.09 * 1.2, 0.13),
+        ];
+        assert_eq!(segs.len(), want.len());
+        for (g, (from, demand, peak)) in segs.iter().zip(want) {
+            assert!((g.from_s - from).abs() < 1e-9, "{g:?}");
+            assert!(close(g.point.demand_l_per_s, demand), "{g:?}");
+            assert!(close(g.point.peak_demand_l_per_s, peak), "{g:?}");
+        }
+        // After the drop a direct pump 2 is valued at the peak's drain, the feeder at the
+        // demand's J/L.
+        let after = segs[2].point;
+        let plain = OperatingPoint {
+            peak_demand_l_per_s: after.demand_l_per_s,
+            ..after
+        };
+        let (a, b) = (after.limit(true), plain.limit(true));
+        assert!(a.vacuum_pump_2.electrical_j_per_l < b.vacuum_pump_2.electrical_j_per_l);
+        assert_eq!(a.rotary_feeder, b.rotary_feeder);
+        let end = OperatingPoint::after_changes(&s);
+        assert!(close(end.peak_demand_l_per_s, 0.13), "{end:?}");
+        assert!(close(end.demand_l_per_s, 0.108), "{end:?}");
     }
 }

@@ -116,16 +116,20 @@ pub fn run_on<C: Controller, T: Transport>(
     config.max_episode_records = 0;
     let mut scanner = Scanner::new(map, controller, config)?;
     let mut rows = Vec::with_capacity(episodes as usize);
+    let mut first = true;
     while rows.len() < episodes as usize {
         let outcome = scanner.scan(transport, runtime::timing::now_ns());
         let mut account = EpisodeAccount::default();
         if let Some(t) = &mut truth {
-            if outcome.episode.is_some() {
+            if first {
+                t.ledger.restart((t.sample)(transport));
+            } else if outcome.episode.is_some() {
                 account = t.ledger.episode_end((t.sample)(transport));
             } else if t.ledger.due((t.time_s)(transport)) {
                 t.ledger.observe((t.sample)(transport));
             }
         }
+        first = false;
         if let Some(record) = outcome.episode {
             let seq = scanner.program().sequence();
             let ended = |p: &runtime::control::sequence::PumpSequence| {
