@@ -34,11 +34,16 @@
 //!   likewise, same on-time). No cut below the pump's rate (a downstream that drains as fast
 //!   as the pump fills and a source that refills as fast) leaves `V*` and `T*` infinite and
 //!   the best `P/r`. These are the plant's geometry and rates, not ecoscan's interlocks (a
-//!   full switch is a sensor; the overflow is physical), so they bind every controller.
+//!   full switch is a sensor; the overflow is physical), so they bind every controller, in
+//!   any state of the plant (no steady state needed: every content is within its capacity).
+//!   A cut's bound is reached only by a cycle that starts with its storages full (upstream)
+//!   or empty (downstream), and the stages' bests need not be reachable together: the sum
+//!   stays a bound, not a figure a controller is sure to attain.
 //!   Nominally (0.1 L/s): pump 1's mini hopper with the belt, 9.1 L + 0.3083 L/s, gives
-//!   `T*` = 42.39 s, `V*` = 22.17 L: 575.5 + 7.80 = 583.3 J/L (air 207.5 + 2.81); pump 2's
-//!   dosing buffer with the demand, 17.42 L + 0.1 L/s, gives `T*` = 65.07 s,
-//!   `V*` = 23.91 L: 1222.5 + 18.67 = 1241.2 J/L (air 294.9 + 4.50). Since the demand may
+//!   `T*` = 42.41 s, `V*` = 22.18 L: 575.5 + 7.80 = 583.3 J/L (air 207.5 + 2.81); pump 2's
+//!   dosing buffer with the demand, 17.42 L + 0.1 L/s, gives `T*` = 65.15 s,
+//!   `V*` = 23.93 L: 1222.5 + 18.65 = 1241.2 J/L (air 294.9 + 4.50); the whole limit with
+//!   air 3928.3 J/L (3894.5 with the evacuation amortised over an endless cycle). Since the demand may
 //!   change during a cycle, the downstream cuts drain at the highest demand that can have
 //!   been in force during it ([`energy_limit_with_peak`]);
 //! * rotary feeder: its speed follows the demand (`n = q/α_rot`), so it is not a control
