@@ -13,6 +13,8 @@
 //! across demand changes. Tolerance: as `tests/limit_fixed_programs.rs` (the bound is exact
 //! up to the `energy_total` counter's 0.1 J resolution per episode end and float rounding).
 
+mod common;
+
 use ecoscan::train::sim::run_episodes;
 use ecoscan::train::{TrainConfig, family, load_map, scan_config};
 use plant_sim::plant::PumpModel;
@@ -23,10 +25,6 @@ use runtime::control::{ControllerKind, PaperBaseline, PaperBaselineConfig, PumpK
 const EPISODES: u32 = 100;
 /// The last episodes, as `ecoscan train`'s window.
 const WINDOW: usize = 50;
-/// Counter resolution of `energy_total` (kJ): one count, 0.1 J.
-const COUNT_KJ: f64 = 1e-4;
-/// Float rounding (relative).
-const REL: f64 = 1e-9;
 /// Fixed priming times of the sweep (s), pump 1 and pump 2: below the nominal full times,
 /// the priming range's top (15 s), about the nominal plant's best cycles (42 s and 65 s) and
 /// far beyond them.
@@ -44,8 +42,7 @@ const PLANTS: u32 = 20;
 #[test]
 fn no_fixed_program_measures_below_a_direct_plants_limit() {
     let config = TrainConfig::default();
-    let map_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("io_map.toml");
-    let map = load_map(&map_path).expect("map");
+    let map = load_map(&common::io_map_path()).expect("map");
     let cfg = scan_config(&config, &map);
     let mut plant = config.plant(map.plant());
     // As `train` does: the plant file says the simulated plant's kind.
@@ -98,31 +95,8 @@ fn no_fixed_program_measures_below_a_direct_plants_limit() {
             let rows =
                 run_episodes(&map, &s, controller, &cfg, EPISODES, |_, _| true).expect("run");
             assert_eq!(rows.episodes.len(), EPISODES as usize, "plant {id}, {name}");
-            let mut worst = f64::INFINITY;
-            for (i, r) in rows.episodes.iter().enumerate() {
-                let corrected = r.record.energy_total_kj + r.account.correction_kj;
-                let limit = r.account.limit_kj;
-                assert!(
-                    corrected >= limit * (1.0 - REL) - COUNT_KJ,
-                    "plant {id}, {name}: episode {} measures {corrected} kJ against its limit {limit} kJ",
-                    i + 1
-                );
-                if limit > 0.0 {
-                    worst = worst.min(corrected / limit);
-                }
-            }
-            let tail = &rows.episodes[rows.episodes.len() - WINDOW..];
-            let corrected: f64 = tail
-                .iter()
-                .map(|r| r.record.energy_total_kj + r.account.correction_kj)
-                .sum();
-            let limit: f64 = tail.iter().map(|r| r.account.limit_kj).sum();
-            assert!(limit > 0.0, "plant {id}, {name}: litres were delivered");
-            let ratio = corrected / limit;
-            assert!(
-                ratio >= 1.0 - REL - 2.0 * COUNT_KJ / limit,
-                "plant {id}, {name}: {ratio} x the limit over the last {WINDOW} episodes"
-            );
+            let (ratio, worst) =
+                common::assert_not_below_limit(&format!("plant {id}, {name}"), &rows, WINDOW);
             closest = closest.min(ratio);
             table.push(format!(
                 "plant {id:>2} {name:<22} window {ratio:.5}  worst episode {worst:.5}"

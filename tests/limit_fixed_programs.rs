@@ -15,6 +15,8 @@
 //! valued at cost and the stock revalued at changes, `rule` measured 0.9995 × the limit over
 //! the last 50 of 450 episodes of a 0.06 → 0.13 → 0.09 L/s schedule.
 
+mod common;
+
 use ecoscan::train::sim::run_episodes;
 use ecoscan::train::{TrainConfig, load_map, scan_config};
 use plant_sim::plant::PumpModel;
@@ -25,10 +27,6 @@ use runtime::control::ControllerKind;
 const EPISODES: u32 = 80;
 /// The last episodes, as `ecoscan train`'s window.
 const WINDOW: usize = 50;
-/// Counter resolution of `energy_total` (kJ): one count, 0.1 J.
-const COUNT_KJ: f64 = 1e-4;
-/// Float rounding (relative).
-const REL: f64 = 1e-9;
 
 fn scenario(toml: &str) -> Scenario {
     Scenario::from_toml_str(toml, "test").expect("valid scenario")
@@ -98,33 +96,8 @@ fn no_fixed_program_measures_below_the_limit() {
             let c = kind.build(&plant, s.seed).expect("controller");
             let rows = run_episodes(&map, &s, c, &cfg, EPISODES, |_, _| true).expect("run");
             assert_eq!(rows.episodes.len(), EPISODES as usize, "{name}");
-            let mut worst = f64::INFINITY;
-            for (i, r) in rows.episodes.iter().enumerate() {
-                let corrected = r.record.energy_total_kj + r.account.correction_kj;
-                let limit = r.account.limit_kj;
-                assert!(
-                    corrected >= limit * (1.0 - REL) - COUNT_KJ,
-                    "{name}, {}: episode {} measures {corrected} kJ against its limit {limit} kJ",
-                    kind.name(),
-                    i + 1
-                );
-                if limit > 0.0 {
-                    worst = worst.min(corrected / limit);
-                }
-            }
-            let tail = &rows.episodes[rows.episodes.len() - WINDOW..];
-            let corrected: f64 = tail
-                .iter()
-                .map(|r| r.record.energy_total_kj + r.account.correction_kj)
-                .sum();
-            let limit: f64 = tail.iter().map(|r| r.account.limit_kj).sum();
-            assert!(limit > 0.0, "{name}: litres were delivered");
-            let ratio = corrected / limit;
-            assert!(
-                ratio >= 1.0 - REL - 2.0 * COUNT_KJ / limit,
-                "{name}, {}: {ratio} x the limit over the last {WINDOW} episodes",
-                kind.name()
-            );
+            let (ratio, worst) =
+                common::assert_not_below_limit(&format!("{name}, {}", kind.name()), &rows, WINDOW);
             table.push(format!(
                 "{name:<60} {:<15} window {ratio:.5}  worst episode {worst:.5}",
                 kind.name()

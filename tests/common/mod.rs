@@ -157,3 +157,45 @@ impl SplitMix {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+/// Counter resolution of `energy_total` (kJ): one count, 0.1 J.
+pub const COUNT_KJ: f64 = 1e-4;
+/// Float rounding of sums of ~10⁴ terms (relative; far above it).
+pub const REL: f64 = 1e-9;
+
+/// Assert that no episode of `rows` and not its last `window` episodes measure below the
+/// limit of the litres they delivered — metered energy plus the ledger's stock correction,
+/// as `ecoscan train` reports it — by more than the `energy_total` counter's resolution per
+/// episode end and float rounding (the bound is otherwise exact: `ecoscan::eval::ledger`).
+/// Returns the window's and the worst episode's corrected energy over the limit.
+pub fn assert_not_below_limit(
+    what: &str,
+    rows: &ecoscan::train::sim::RunRows,
+    window: usize,
+) -> (f64, f64) {
+    let corrected =
+        |r: &ecoscan::train::sim::EpisodeRow| r.record.energy_total_kj + r.account.correction_kj;
+    let mut worst = f64::INFINITY;
+    for (i, r) in rows.episodes.iter().enumerate() {
+        let limit = r.account.limit_kj;
+        assert!(
+            corrected(r) >= limit * (1.0 - REL) - COUNT_KJ,
+            "{what}: episode {} measures {} kJ against its limit {limit} kJ",
+            i + 1,
+            corrected(r)
+        );
+        if limit > 0.0 {
+            worst = worst.min(corrected(r) / limit);
+        }
+    }
+    let tail = &rows.episodes[rows.episodes.len().saturating_sub(window)..];
+    let energy: f64 = tail.iter().map(corrected).sum();
+    let limit: f64 = tail.iter().map(|r| r.account.limit_kj).sum();
+    assert!(limit > 0.0, "{what}: litres were delivered");
+    let ratio = energy / limit;
+    assert!(
+        ratio >= 1.0 - REL - 2.0 * COUNT_KJ / limit,
+        "{what}: {ratio} x the limit over the last {window} episodes"
+    );
+    (ratio, worst)
+}
