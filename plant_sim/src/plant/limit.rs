@@ -78,11 +78,11 @@ impl StageLimit {
 pub struct EnergyLimit {
     /// Belt conveyor at its best speed.
     pub belt_conveyor: StageLimit,
-    /// Vacuum pump 1 running full cycles.
+    /// Vacuum pump 1 running its best cycles (full containers, or the direct model's `T*`).
     pub vacuum_pump_1: StageLimit,
     /// Vibration conveyor.
     pub vibration_conveyor: StageLimit,
-    /// Vacuum pump 2 running full cycles.
+    /// Vacuum pump 2 running its best cycles.
     pub vacuum_pump_2: StageLimit,
     /// Rotary feeder at the speed the demand sets.
     pub rotary_feeder: StageLimit,
