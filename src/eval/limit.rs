@@ -11,11 +11,17 @@
 //! several of them is the demand-weighted, time-integrated bound
 //! `∫ L(t)·q(t) dt / ∫ q(t) dt` ([`window_limit_j_per_l`]), since each litre must be moved at
 //! the best specific energy of the plant in force when it is delivered (the rotary feeder's
-//! J/L depends on the demand; a change moves every stage's). How stock carried across a
-//! boundary is valued is [`super::ledger`]'s part.
+//! J/L depends on the demand; a change moves every stage's). A direct pump's best cycle
+//! depends on the demand too (the dosing buffer drains at it while the pump fills,
+//! `plant_sim::plant::limit`), and a cycle may run on across a demand change: each point
+//! carries the highest demand in force since the run began ([`OperatingPoint::peak_demand_l_per_s`]),
+//! at which a cycle ending there may have been drained. How stock carried across a boundary
+//! is valued is [`super::ledger`]'s part.
 
 use plant_sim::params::Params;
-use plant_sim::plant::{EnergyLimit, PumpCurve, PumpModel, energy_limit_for};
+use plant_sim::plant::{
+    EnergyLimit, PumpCurve, PumpModel, energy_limit_for, energy_limit_with_peak,
+};
 use plant_sim::scenario::{Demand, Scenario};
 
 /// A plant and its demand at one time of a scenario.
@@ -25,6 +31,9 @@ pub struct OperatingPoint {
     pub params: Params,
     /// The demand on the rotary feeder then, demand factor applied (L/s).
     pub demand_l_per_s: f64,
+    /// The highest demand (L/s, demand factor applied) in force from plant time 0 until then:
+    /// what a pump cycle in progress may have been drained at.
+    pub peak_demand_l_per_s: f64,
     /// The scenario's kind of vacuum pump (fixed for a run).
     pub pump_model: PumpModel,
 }
@@ -32,9 +41,11 @@ pub struct OperatingPoint {
 impl OperatingPoint {
     /// At plant time 0.
     pub fn initial(s: &Scenario) -> OperatingPoint {
+        let demand_l_per_s = s.demand.at(0.0) * s.params.demand_factor;
         OperatingPoint {
             params: s.params,
-            demand_l_per_s: s.demand.at(0.0) * s.params.demand_factor,
+            demand_l_per_s,
+            peak_demand_l_per_s: demand_l_per_s,
             pump_model: s.pump_model,
         }
     }
@@ -47,19 +58,27 @@ impl OperatingPoint {
             c.params.apply(&mut params);
         }
         let t = s.changes.last().map_or(0.0, |c| c.at_s + 1.0);
+        let demand_l_per_s = s.demand.at(t) * params.demand_factor;
+        let peak_demand_l_per_s = Segment::of(s)
+            .iter()
+            .filter(|g| g.from_s <= t)
+            .map(|g| g.point.peak_demand_l_per_s)
+            .fold(demand_l_per_s, f64::max);
         OperatingPoint {
             params,
-            demand_l_per_s: s.demand.at(t) * params.demand_factor,
+            demand_l_per_s,
+            peak_demand_l_per_s,
             pump_model: s.pump_model,
         }
     }
 
     /// The energy limit here, with or without instrument air.
     pub fn limit(&self, count_air: bool) -> EnergyLimit {
-        energy_limit_for(
+        energy_limit_with_peak(
             &self.params,
             self.pump_model,
             self.demand_l_per_s,
+            self.peak_demand_l_per_s,
             count_air,
         )
     }
@@ -95,7 +114,8 @@ fn applied_at(at_s: f64, step_s: f64) -> f64 {
 
 impl Segment {
     /// The segments of a scenario in time order, the first from time 0: a new one at every
-    /// `[[change]]` and every demand schedule point (before the first point the demand is 0).
+    /// `[[change]]` and every demand schedule point (before the first point the demand is 0),
+    /// each with the highest demand of the segments up to it as its peak.
     pub fn of(s: &Scenario) -> Vec<Segment> {
         let step = s.params.step_s;
         let changes: Vec<f64> = s.changes.iter().map(|c| applied_at(c.at_s, step)).collect();
@@ -133,9 +153,15 @@ impl Segment {
                     point: OperatingPoint {
                         params,
                         demand_l_per_s: demand * params.demand_factor,
+                        peak_demand_l_per_s: demand * params.demand_factor,
                         pump_model: s.pump_model,
                     },
                 }
+            })
+            .scan(0.0_f64, |peak, mut seg| {
+                *peak = peak.max(seg.point.demand_l_per_s);
+                seg.point.peak_demand_l_per_s = *peak;
+                Some(seg)
             })
             .collect()
     }
@@ -331,14 +357,55 @@ mod tests {
         let container =
             plant_sim::plant::energy_limit_j_per_l(&s.params, p.demand_l_per_s, s.count_air);
         assert_eq!(p.limit(s.count_air).total_j_per_l(), direct.total_j_per_l());
-        // 3894.5 J/L against 4179.6 J/L for container pumps (README, the simulator).
+        // 3928.3 J/L against 4179.6 J/L for container pumps (README, the simulator).
         assert!(
-            close(direct.total_j_per_l(), 3894.5) || (direct.total_j_per_l() - 3894.5).abs() < 0.1
+            (direct.total_j_per_l() - 3928.3).abs() < 0.1,
+            "{}",
+            direct.total_j_per_l()
         );
         assert!(direct.total_j_per_l() < container);
         assert_eq!(
             p.attainable_j_per_l(s.count_air, [15.0, 15.0]),
             direct.total_j_per_l()
         );
+    }
+
+    #[test]
+    fn each_segment_carries_the_highest_demand_so_far() {
+        // 0.06 -> 0.13 -> 0.09 L/s, and a demand factor of 1.2 from 100 s.
+        let s = Scenario::from_toml_str(
+            "pump_model = \"direct\"\n[demand]\nschedule = [{ from_s = 0.0, l_per_s = 0.06 }, \
+             { from_s = 50.0, l_per_s = 0.13 }, { from_s = 80.0, l_per_s = 0.09 }]\n\
+             [[change]]\nat_s = 100.0\n[change.params]\ndemand_factor = 1.2\n",
+            "test",
+        )
+        .expect("valid");
+        let segs = Segment::of(&s);
+        // (from, demand, peak)
+        let want = [
+            (0.0, 0.06, 0.06),
+            (50.0, 0.13, 0.13),
+            (80.0, 0.09, 0.13),
+            (100.0, 0.09 * 1.2, 0.13),
+        ];
+        assert_eq!(segs.len(), want.len());
+        for (g, (from, demand, peak)) in segs.iter().zip(want) {
+            assert!((g.from_s - from).abs() < 1e-9, "{g:?}");
+            assert!(close(g.point.demand_l_per_s, demand), "{g:?}");
+            assert!(close(g.point.peak_demand_l_per_s, peak), "{g:?}");
+        }
+        // After the drop a direct pump 2 is valued at the peak's drain, the feeder at the
+        // demand's J/L.
+        let after = segs[2].point;
+        let plain = OperatingPoint {
+            peak_demand_l_per_s: after.demand_l_per_s,
+            ..after
+        };
+        let (a, b) = (after.limit(true), plain.limit(true));
+        assert!(a.vacuum_pump_2.electrical_j_per_l < b.vacuum_pump_2.electrical_j_per_l);
+        assert_eq!(a.rotary_feeder, b.rotary_feeder);
+        let end = OperatingPoint::after_changes(&s);
+        assert!(close(end.peak_demand_l_per_s, 0.13), "{end:?}");
+        assert!(close(end.demand_l_per_s, 0.108), "{end:?}");
     }
 }
