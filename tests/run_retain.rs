@@ -109,7 +109,10 @@ fn weights_are_retained_across_runs_and_a_corrupt_file_is_refused() {
         .and_then(|t| t.split(' ').next())
         .and_then(|n| n.parse().ok())
         .expect("the retain line");
-    assert!(((first / 2).saturating_sub(1)..=first / 2).contains(&saves), "{err}");
+    assert!(
+        ((first / 2).saturating_sub(1)..=first / 2).contains(&saves),
+        "{err}"
+    );
     let mut check = fresh_learner();
     check
         .restore(&r.payload)

@@ -198,10 +198,11 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
     }
 
     /// A cycle-level step ([`crate::cycle`]) on continuous action `k` at latched state
-    /// features `ps`: `θ_k ← θ_k + step · φ_s/‖φ_s‖²`, which moves `θ_kᵀφ_s` by `step`;
-    /// dropped when it would push that mean further out of `[0, 1]` (as with
-    /// `mean_in_range`).
-    pub(crate) fn cycle_step(&mut self, k: usize, ps: &[f32; FA], step: f32) {
+    /// features `ps`: `θ_k ← θ_k + step · (ρ·1 + (1 − ρ) φ_s/‖φ_s‖²)` with `ρ = spread`,
+    /// which moves `θ_kᵀφ_s` by `step` (the features sum to 1) and the mean at every other
+    /// state by at least `ρ · step`; dropped when it would push that mean further out of
+    /// `[0, 1]` (as with `mean_in_range`).
+    pub(crate) fn cycle_step(&mut self, k: usize, ps: &[f32; FA], step: f32, spread: f32) {
         let Some(theta) = self.theta.c.get_mut(k) else {
             return;
         };
@@ -209,9 +210,10 @@ impl<const FA: usize, const AC: usize, const AD: usize> Actor<FA, AC, AD> {
         let pp = crate::critic::dot(ps, ps);
         let outward = (raw >= 1.0 && step > 0.0) || (raw <= 0.0 && step < 0.0);
         if !outward && pp > 0.0 {
-            let g = step / pp;
+            let shared = spread * step;
+            let g = (1.0 - spread) * step / pp;
             for (t, &p) in theta.iter_mut().zip(ps) {
-                *t = clamp_weight(*t + g * p);
+                *t = clamp_weight(*t + shared + g * p);
             }
         }
     }

@@ -345,17 +345,19 @@ impl<
         let Some(u) = self.features.normalize(k, applied) else {
             return CycleOutcome::NotLatched;
         };
-        let (alpha, beta) = (self.hyper.cycle_alpha, self.hyper.cycle_baseline_alpha);
+        let h = &self.hyper;
+        let (alpha, beta, sampled) = (h.cycle_alpha, h.cycle_baseline_alpha, h.cycle_score_sampled);
+        let spread = h.cycle_step_spread;
         let Some(cycle) = self.cycles.get_mut(k) else {
             return CycleOutcome::NotLatched;
         };
         if !cycle.is_latched() {
             return CycleOutcome::NotLatched;
         }
-        let Some((advantage, ps, step)) = cycle.outcome(reward, u, alpha, beta) else {
+        let Some((advantage, ps, step)) = cycle.outcome(reward, u, alpha, beta, sampled) else {
             return CycleOutcome::NonFinite;
         };
-        self.actor.cycle_step(k, &ps, step);
+        self.actor.cycle_step(k, &ps, step, spread);
         CycleOutcome::Learned { advantage }
     }
 
@@ -693,14 +695,12 @@ impl<
         for ((((cycle, &effect), &credit), &mu), &u) in latches.zip(&prev.pol.mu).zip(&sampled_u) {
             if effect && credit == Credit::Cycle {
                 let sigma = prev.pol.sigma;
-                cycle.latch(
-                    Latch {
-                        ps: prev.ps,
-                        mu,
-                        sigma,
-                    },
-                    (u - mu) / sigma,
-                );
+                cycle.latch(Latch {
+                    ps: prev.ps,
+                    mu,
+                    sigma,
+                    z: (u - mu) / sigma,
+                });
             }
         }
         self.counters.updates += 1;

@@ -140,6 +140,17 @@ pub struct HyperParameters<const AC: usize> {
     /// Antithetic sampling of cycle-credited actions: every second latched sample mirrors
     /// the one before it about the mean (`μ − σz` after `μ + σz`).
     pub cycle_mirrored: bool,
+    /// Score a cycle-level step with the latched sample's standard score as it was drawn,
+    /// instead of the value the cycle ran at (`applied` of
+    /// [`crate::ActorCritic::cycle_outcome`]): the score-function gradient of the sample
+    /// the learner drew, so a caller's rounding of the value (a timer counting whole scans)
+    /// adds neither noise nor bias to the score (default false).
+    pub cycle_score_sampled: bool,
+    /// Share `ρ ∈ [0, 1]` of a cycle-level step that moves the action's mean at every state
+    /// alike; the rest moves it at the latched state, as by normalized LMS (default 0). With
+    /// `ρ = 1` a latched choice whose best value hardly depends on the state learns from
+    /// every cycle, instead of each state's mean from its own few.
+    pub cycle_step_spread: f32,
 }
 
 impl<const AC: usize> Default for HyperParameters<AC> {
@@ -164,6 +175,8 @@ impl<const AC: usize> Default for HyperParameters<AC> {
             cycle_alpha: 0.02,
             cycle_baseline_alpha: 0.2,
             cycle_mirrored: false,
+            cycle_score_sampled: false,
+            cycle_step_spread: 0.0,
         }
     }
 }
@@ -199,6 +212,9 @@ impl<const AC: usize> HyperParameters<AC> {
         }
         if !rate(self.cycle_baseline_alpha) || self.cycle_baseline_alpha > 1.0 {
             return bad("cycle_baseline_alpha");
+        }
+        if !unit(self.cycle_step_spread) {
+            return bad("cycle_step_spread");
         }
         if !rate(self.compatible_alpha) {
             return bad("compatible_alpha");

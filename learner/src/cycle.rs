@@ -76,6 +76,8 @@ pub(crate) struct Latch<const FA: usize> {
     pub(crate) mu: f32,
     /// Its exploration σ (normalized units).
     pub(crate) sigma: f32,
+    /// The sample's standard score `(u − μ)/σ` as it was drawn.
+    pub(crate) z: f32,
 }
 
 /// Per continuous action: its latch, baseline and advantage scale.
@@ -93,8 +95,8 @@ pub(crate) struct CycleCredit<const FA: usize> {
 impl<const FA: usize> CycleCredit<FA> {
     /// Number of `f32`s of [`Self::save`]: latch present (0.0/1.0), latched μ, latched σ,
     /// advantage mean square, baseline started (0.0/1.0), latched `φ_s`, baseline weights,
-    /// mirror open (0.0/1.0), mirrored score.
-    pub(crate) const SNAPSHOT_F32S: usize = 7 + 2 * FA;
+    /// mirror open (0.0/1.0), mirrored score, latched score.
+    pub(crate) const SNAPSHOT_F32S: usize = 8 + 2 * FA;
 
     pub(crate) const fn new() -> Self {
         Self {
@@ -105,9 +107,10 @@ impl<const FA: usize> CycleCredit<FA> {
         }
     }
 
-    /// Latches a decision (replacing one that is waiting) whose sample had standard score
-    /// `z`: a fresh sample is mirrored by the next latched one, a mirrored one ends the pair.
-    pub(crate) fn latch(&mut self, latch: Latch<FA>, z: f32) {
+    /// Latches a decision (replacing one that is waiting): a fresh sample is mirrored by the
+    /// next latched one, a mirrored one ends the pair.
+    pub(crate) fn latch(&mut self, latch: Latch<FA>) {
+        let z = latch.z;
         self.latch = Some(latch);
         self.mirror = match self.mirror {
             Some(_) => None,
@@ -130,16 +133,18 @@ impl<const FA: usize> CycleCredit<FA> {
         self.latch.take().is_some()
     }
 
-    /// One cycle's reward `reward` for the latched sample `applied_u` (normalized); returns the
-    /// advantage, the latched state features and the step to take on `θ_kᵀφ` (`None`: nothing
-    /// latched or not finite). Consumes the latch and updates the baseline and the advantage
-    /// scale.
+    /// One cycle's reward `reward` for the latched sample, which ran at `applied_u`
+    /// (normalized); the step's score `z` is the sample's as drawn when `score_sampled`, else
+    /// `(applied_u − μ)/σ`. Returns the advantage, the latched state features and the step to
+    /// take on `θ_kᵀφ` (`None`: nothing latched or not finite). Consumes the latch and updates
+    /// the baseline and the advantage scale.
     pub(crate) fn outcome(
         &mut self,
         reward: f32,
         applied_u: f32,
         alpha: f32,
         baseline_alpha: f32,
+        score_sampled: bool,
     ) -> Option<(f32, [f32; FA], f32)> {
         let l = self.latch.take()?;
         if !(reward.is_finite() && applied_u.is_finite() && l.sigma > 0.0) {
@@ -150,7 +155,11 @@ impl<const FA: usize> CycleCredit<FA> {
         let advantage = reward - b;
         let ms =
             (1.0 - MEAN_SQUARE_RATE) * self.mean_square + MEAN_SQUARE_RATE * advantage * advantage;
-        let z = (applied_u - l.mu) / l.sigma;
+        let z = if score_sampled {
+            l.z
+        } else {
+            (applied_u - l.mu) / l.sigma
+        };
         let norm = if ms > 0.0 {
             (advantage / crate::math::sqrt(ms)).clamp(-ADVANTAGE_CLIP, ADVANTAGE_CLIP)
         } else {
@@ -185,6 +194,7 @@ impl<const FA: usize> CycleCredit<FA> {
         w.f32s(self.baseline.as_ref().unwrap_or(&[0.0; FA]));
         w.flag(self.mirror.is_some());
         w.f32(self.mirror.unwrap_or(0.0));
+        w.f32(self.latch.as_ref().map_or(0.0, |l| l.z));
     }
 
     /// Reads what [`Self::save`] wrote (values validated by the caller).
@@ -194,6 +204,7 @@ impl<const FA: usize> CycleCredit<FA> {
             ps: [0.0; FA],
             mu: r.f32(),
             sigma: r.f32(),
+            z: 0.0,
         };
         self.mean_square = r.f32();
         let started = r.flag();
@@ -202,6 +213,7 @@ impl<const FA: usize> CycleCredit<FA> {
         r.f32s(&mut baseline);
         let mirrored = r.flag();
         let z = r.f32();
+        latch.z = r.f32();
         self.latch = latched.then_some(latch);
         self.baseline = started.then_some(baseline);
         self.mirror = mirrored.then_some(z);

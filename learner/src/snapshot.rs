@@ -2,12 +2,12 @@
 //! by [`crate::ActorCritic::export`] and [`crate::ActorCritic::restore`].
 //!
 //! # Format (all integers and `f32`s little-endian)
-//! This crate writes and reads version 3 ([`VERSION`]) only; a snapshot of any other version
+//! This crate writes and reads version 4 ([`VERSION`]) only; a snapshot of any other version
 //! is refused ([`RestoreError::UnsupportedVersion`]).
 //! ```text
 //! offset  size  field
 //!      0     4  magic "ECRL"
-//!      4     2  version = 3
+//!      4     2  version = 4
 //!      6    10  SB, SC, AC, AD, NC               (u16 each)
 //!     16     8  FA, FX                           (u32 each)
 //!     24     4  feature digest: CRC-32 of the ranges and widths that define φ
@@ -22,8 +22,9 @@
 //!               per continuous action the cycle credit ([`crate::cycle`]): latch present
 //!               (0.0/1.0), latched μ, latched σ, advantage mean square, baseline started
 //!               (0.0/1.0), latched φ_s (FA), baseline weights (FA), mirror open
-//!               (0.0/1.0), mirrored standard score; an absent latch as μ = 0, σ = 1,
-//!               φ_s = 0, an unstarted baseline and a closed mirror as zeros
+//!               (0.0/1.0), mirrored standard score, the latched sample's standard score;
+//!               an absent latch as μ = 0, σ = 1, φ_s = 0, z = 0, an unstarted baseline and
+//!               a closed mirror as zeros
 //!    N−4     4  CRC-32 (IEEE 802.3, reflected 0xEDB88320) of bytes 0..N−4
 //! ```
 //! This module owns the frame: bytes 0..108 and the checksum. The arrays from byte 108 on
@@ -47,7 +48,7 @@ pub use crate::codec::crc32;
 /// Magic bytes at the start of every snapshot.
 pub const MAGIC: [u8; 4] = *b"ECRL";
 /// Snapshot format version written and read by this crate.
-pub const VERSION: u16 = 3;
+pub const VERSION: u16 = 4;
 /// Offset of the pending flag.
 const PENDING_AT: usize = 28;
 /// Offset of the counters.

@@ -165,6 +165,12 @@ pub struct LearnedHyper {
     pub cycle_baseline_alpha: f32,
     /// Antithetic sampling of the priming times ([`learner::HyperParameters`]).
     pub cycle_mirrored: bool,
+    /// Score each priming time's cycle-level step with its sample as drawn, not with the
+    /// on-time the cycle ran (whole scans) ([`learner::HyperParameters`]).
+    pub cycle_score_sampled: bool,
+    /// Share of each priming time's cycle-level step that moves its mean at every state
+    /// alike ([`learner::HyperParameters`]).
+    pub cycle_step_spread: f32,
     /// Also learn from pump cycles an interlock cut short (their on-time is the
     /// interlock's, not the decision's; default false).
     pub cycle_learn_from_cut: bool,
@@ -182,7 +188,7 @@ impl Default for LearnedHyper {
             alpha_decay_episodes: 100.0,
             sigma: 0.2,
             sigma_decay: 0.99,
-            sigma_min: 0.007,
+            sigma_min: 0.005,
             natural: false,
             replacing_traces: false,
             mean_in_range: false,
@@ -190,6 +196,8 @@ impl Default for LearnedHyper {
             cycle_alpha: 0.005,
             cycle_baseline_alpha: 0.8,
             cycle_mirrored: true,
+            cycle_score_sampled: true,
+            cycle_step_spread: 1.0,
             cycle_learn_from_cut: false,
             q_minus_v: false,
         }
@@ -233,6 +241,8 @@ impl LearnedHyper {
             cycle_alpha: self.cycle_alpha,
             cycle_baseline_alpha: self.cycle_baseline_alpha,
             cycle_mirrored: self.cycle_mirrored,
+            cycle_score_sampled: self.cycle_score_sampled,
+            cycle_step_spread: self.cycle_step_spread,
             ..HyperParameters::default()
         }
     }
