@@ -21,7 +21,8 @@
 //! - a running mean square `m_k` of the advantage `A = r − b_k(s)`.
 //!
 //! When the cycle's reward `r` arrives: `A = r − b_k(s)`, `Â = clamp(A / √m_k, ±3)` and
-//! `θ_k ← θ_k + α_cycle · Â · z · φ_s` with `z = (a − μ_k)/σ`, the sample's standard score.
+//! `θ_k ← θ_k + α_cycle · Â · z · φ_s/‖φ_s‖²` with `z = (a − μ_k)/σ`, the sample's standard
+//! score.
 //! `E[Â z]` is the correlation of the advantage with the exploration, so a step moves the
 //! mean by at most `α_cycle · 3` of the range, whatever the reward's scale and whatever σ has
 //! decayed to: a cycle-level choice gets few samples (one per cycle), and its steps should
@@ -37,6 +38,22 @@
 //! the baseline's error and of the noise an unpaired sample adds. A pair is a pair of
 //! latches, not of decisions: decisions in between (no cycle started) mirror too, but are
 //! never latched.
+//!
+//! Two choices of the step, both off by default:
+//! - [`crate::HyperParameters::cycle_score_sampled`]: `z` is the sample's standard score as
+//!   it was drawn (kept with the latch), not `(applied − μ)/σ` of the value the cycle ran
+//!   at. The reward is then any function of the drawn sample, the caller's rounding
+//!   included, and `E[Â z]` is the score-function gradient of the smoothed reward (Williams
+//!   1992). Scored by the applied value, a timer that counts whole 0.1 s scans adds up to
+//!   0.1 s/σ to every score, with a mean of half that: noise and a bias as large as the
+//!   exploration itself when σ is a scan or so.
+//! - [`crate::HyperParameters::cycle_step_spread`] `ρ`: the step on `θ_k` is
+//!   `step · (ρ·1 + (1 − ρ) φ_s/‖φ_s‖²)`, which still moves the latched state's mean by
+//!   `step` (the features sum to 1) and every other state's by at least `ρ · step`. A
+//!   latched choice whose best value hardly depends on the state (a pump's priming time:
+//!   the container fills in the same time whatever the levels) then learns from every
+//!   cycle, instead of each state's mean from the few cycles latched near it, whose means
+//!   otherwise wander apart and lag behind.
 //!
 //! The per-decision actor step is never taken along such an action, and the critic's
 //! `Q(s, a)` still sees its value as an action feature.

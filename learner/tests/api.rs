@@ -145,6 +145,26 @@ fn invalid_configurations_are_refused_with_the_field_named() {
             },
             hp("binary_width"),
         ),
+        (
+            Config {
+                hyper: HyperParameters {
+                    cycle_step_spread: 1.5,
+                    ..h
+                },
+                ..config()
+            },
+            hp("cycle_step_spread"),
+        ),
+        (
+            Config {
+                hyper: HyperParameters {
+                    cycle_step_spread: f32::NAN,
+                    ..h
+                },
+                ..config()
+            },
+            hp("cycle_step_spread"),
+        ),
     ];
     let more: Vec<(HyperParameters<3>, ConfigError)> = vec![
         (

@@ -14,6 +14,8 @@ type Chain = ActorCritic<2, 0, 0, 1, 3, 4, 2>;
 type TwoArmed = ActorCritic<0, 0, 0, 1, 3, 1, 2>;
 /// No state, one continuous action.
 type Quadratic = ActorCritic<0, 0, 1, 0, 3, 1, 3>;
+/// One continuous state, one continuous action, 3 centres each.
+type OnState = ActorCritic<0, 1, 1, 0, 3, 3, 3>;
 
 fn uniform(rng: &mut Xoshiro128PlusPlus) -> f64 {
     (rng.next_u32() >> 8) as f64 / 16_777_216.0
@@ -369,6 +371,96 @@ fn mirrored_sampling_pairs_latched_samples() {
     let (t, learned) = latched_pump_with(Credit::Cycle, true, 1500);
     assert!((t - 4.0).abs() < 0.4, "mirrored: greedy priming {t} s");
     assert_eq!(learned, 1499);
+}
+
+/// One cycle-credited action on 0..15 s over a one-dimensional state (3 RBF centres on
+/// 0..1): every decision's value is latched and its cycle reported at once with reward
+/// `−|t − 4|` and on-time `report(t)`. Returns the greedy action at states 0, 0.5 and 1
+/// after `cycles` cycles, all at state 0.
+fn latched_on_state(
+    sampled: bool,
+    spread: f32,
+    report: impl Fn(f32) -> f32,
+    cycles: usize,
+) -> [f32; 3] {
+    let cfg = Config {
+        state_ranges: [Range::new(0.0, 1.0)],
+        action_ranges: [Range::new(0.0, 15.0)],
+        hyper: HyperParameters {
+            credit: [Credit::Cycle],
+            cycle_mirrored: true,
+            cycle_score_sampled: sampled,
+            cycle_step_spread: spread,
+            cycle_alpha: 0.005,
+            sigma: 0.02,
+            sigma_min: 0.02,
+            ..HyperParameters::default()
+        },
+    };
+    let mut l = OnState::new(&cfg, 7).unwrap();
+    let at = |x: f32| Observation {
+        binary: [],
+        continuous: [x],
+    };
+    let mut applied = Action {
+        continuous: [7.5],
+        binary: [],
+    };
+    for _ in 0..cycles {
+        let d = l
+            .step_with_effect(&at(0.0), 0.0, &applied, &[true])
+            .unwrap();
+        let t = applied.continuous[0];
+        l.cycle_outcome(0, -(t - 4.0).abs(), report(t));
+        applied = d.action;
+    }
+    [0.0, 0.5, 1.0].map(|x| l.greedy_action(&at(x)).unwrap().continuous[0])
+}
+
+/// With the score of the sample as drawn, how the caller reports the on-time does not
+/// matter: rounding it up to whole 0.1 s scans gives bit for bit the same learner as
+/// reporting it exactly. Scored by the reported value, the rounding moves the result.
+#[test]
+fn sampled_score_ignores_the_callers_rounding() {
+    let scan = |t: f32| (t * 10.0).ceil() / 10.0;
+    let exact = latched_on_state(true, 0.0, |t| t, 400);
+    let rounded = latched_on_state(true, 0.0, scan, 400);
+    assert_eq!(exact.map(f32::to_bits), rounded.map(f32::to_bits));
+    let applied_exact = latched_on_state(false, 0.0, |t| t, 400);
+    let applied_rounded = latched_on_state(false, 0.0, scan, 400);
+    assert_ne!(applied_exact[0].to_bits(), applied_rounded[0].to_bits());
+}
+
+/// A spread `ρ` of the cycle-level step moves the mean at states never latched by at least
+/// `ρ` of its move at the latched state (state 0). At state 1, the far end, the share is
+/// `ρ + (1 − ρ)·s₀`, with `s₀` that of the normalized LMS step alone (the RBFs overlap:
+/// measured 0.46): the table's bands, and exactly 1 with `ρ = 1`. From 7.5 s towards the
+/// optimum 4 s, 300 cycles.
+#[test]
+fn spread_steps_move_the_mean_at_every_state() {
+    // (ρ, smallest and largest share at state 1 of the move at state 0)
+    let table = [
+        (0.0f32, 0.40f32, 0.52f32),
+        (0.5, 0.70, 0.76),
+        (1.0, 0.9999, 1.0001),
+    ];
+    for (rho, lo, hi) in table {
+        let [at0, mid, at1] = latched_on_state(true, rho, |t| t, 300);
+        let moved = 7.5 - at0;
+        assert!(
+            moved > 1.0,
+            "ρ = {rho}: the latched state's mean moved {moved} s"
+        );
+        let share = (7.5 - at1) / moved;
+        assert!(
+            (lo..=hi).contains(&share),
+            "ρ = {rho}: share {share} at state 1"
+        );
+        assert!(
+            7.5 - mid >= rho * moved - 1e-3,
+            "ρ = {rho}: state 0.5 at {mid} s"
+        );
+    }
 }
 
 /// A cycle outcome without a latch, for an action without cycle credit, or with a non-finite

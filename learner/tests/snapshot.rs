@@ -77,12 +77,12 @@ fn fix_crc(buf: &mut [u8]) {
     buf[body..].copy_from_slice(&c.to_le_bytes());
 }
 
-/// Size: header 108 + 4·(2·1944 + 2·180 + 36+3+1+1+54+3+1+54 + 3·(7 + 2·36)) + 4 bytes.
+/// Size: header 108 + 4·(2·1944 + 2·180 + 36+3+1+1+54+3+1+54 + 3·(8 + 2·36)) + 4 bytes.
 #[test]
 fn snapshot_length_is_as_documented() {
     assert_eq!(PaperLearner::CRITIC_WEIGHTS, 1944);
     assert_eq!(PaperLearner::ACTOR_PARAMETERS, 180);
-    assert_eq!(LEN, 108 + 4 * (2 * 1944 + 2 * 180 + 153 + 3 * 79) + 4);
+    assert_eq!(LEN, 108 + 4 * (2 * 1944 + 2 * 180 + 153 + 3 * 80) + 4);
     let buf = snapshot_of(&trained().0);
     assert_eq!(&buf[..4], &MAGIC);
     assert_eq!(u16::from_le_bytes([buf[4], buf[5]]), VERSION);
@@ -114,6 +114,8 @@ fn round_trip_keeps_latches_and_mirrors() {
     let mut cfg = config();
     cfg.hyper.credit = [Credit::Cycle, Credit::Cycle, Credit::PerDecision];
     cfg.hyper.cycle_mirrored = true;
+    cfg.hyper.cycle_score_sampled = true;
+    cfg.hyper.cycle_step_spread = 0.5;
     // Latch pump 1's value every 4th decision and pump 2's every 6th; report each cycle
     // two decisions later with a reward that depends on the latched value.
     let run = |l: &mut PaperLearner, from: usize, n: usize, mut applied: Action<3, 1>| {

@@ -262,17 +262,17 @@ fn retain_identity_is_stable_and_tells_configurations_apart() {
         )
         .expect("valid")
     };
-    // "LR", identity layout 1, state code, snapshot format 3 (LE), snapshot length (u32 LE).
+    // "LR", identity layout 1, state code, snapshot format 4 (LE), snapshot length (u32 LE).
     let table = [
         (
             StateChoice::Paper,
-            [b'L', b'R', 1, 1, 3, 0, 0xE8, 0x48, 0x00, 0x00], // 18 664 bytes
-            0xBAA3_2A83u32,
+            [b'L', b'R', 1, 1, 4, 0, 0xF4, 0x48, 0x00, 0x00], // 18 676 bytes
+            0xBD69_F21Cu32,
         ),
         (
             StateChoice::PaperWithDosing,
-            [b'L', b'R', 1, 2, 3, 0, 0x88, 0xD5, 0x00, 0x00], // 54 664 bytes
-            0x45A6_ECBEu32,
+            [b'L', b'R', 1, 2, 4, 0, 0x94, 0xD5, 0x00, 0x00], // 54 676 bytes
+            0x426C_3421u32,
         ),
     ];
     for (state, identity, kind) in table {

@@ -67,11 +67,12 @@
 //!   the reward before the learner sees it.
 //! - Learning rates and exploration: critic and actor α₀ = 0.1 (paper), decaying as
 //!   `α₀ τ/(τ+e)` with τ = 100 episodes ("vanishing for a high number of episodes", 5.4);
-//!   σ = 0.2 of the range, ×0.99 per episode, floor 0.007 (the paper gives no σ). The cycle
+//!   σ = 0.2 of the range, ×0.99 per episode, floor 0.005 (the paper gives no σ). The cycle
 //!   credit's step `α_cycle` = 0.005 of the range does not decay, so the priming times keep
 //!   following a drifting plant; its baseline's NLMS rate is 0.8; the priming times are
-//!   sampled in mirrored pairs ([`learner::cycle`]; other settings are compared in the
-//!   README's variants).
+//!   sampled in mirrored pairs, each step is scored with the priming time as drawn (the
+//!   on-time the cycle ran counts whole scans) and moves the mean at every state alike
+//!   ([`learner::cycle`]; other settings are compared in the README's variants).
 //! - Decision period: the control program's (train default 0.5 s), a configuration value;
 //!   γ = 0.9 and λ = 0.9 per decision as in the paper.
 //!
