@@ -21,7 +21,8 @@
 //! - a running mean square `m_k` of the advantage `A = r − b_k(s)`.
 //!
 //! When the cycle's reward `r` arrives: `A = r − b_k(s)`, `Â = clamp(A / √m_k, ±3)` and
-//! `θ_k ← θ_k + α_cycle · Â · z · φ_s` with `z = (a − μ_k)/σ`, the sample's standard score.
+//! `θ_k ← θ_k + α_cycle · Â · z · φ_s/‖φ_s‖²` with `z = (a − μ_k)/σ`, the sample's standard
+//! score.
 //! `E[Â z]` is the correlation of the advantage with the exploration, so a step moves the
 //! mean by at most `α_cycle · 3` of the range, whatever the reward's scale and whatever σ has
 //! decayed to: a cycle-level choice gets few samples (one per cycle), and its steps should
@@ -37,6 +38,22 @@
 //! the baseline's error and of the noise an unpaired sample adds. A pair is a pair of
 //! latches, not of decisions: decisions in between (no cycle started) mirror too, but are
 //! never latched.
+//!
+//! Two choices of the step, both off by default:
+//! - [`crate::HyperParameters::cycle_score_sampled`]: `z` is the sample's standard score as
+//!   it was drawn (kept with the latch), not `(applied − μ)/σ` of the value the cycle ran
+//!   at. The reward is then any function of the drawn sample, the caller's rounding
+//!   included, and `E[Â z]` is the score-function gradient of the smoothed reward (Williams
+//!   1992). Scored by the applied value, a timer that counts whole 0.1 s scans adds up to
+//!   0.1 s/σ to every score, with a mean of half that: noise and a bias as large as the
+//!   exploration itself when σ is a scan or so.
+//! - [`crate::HyperParameters::cycle_step_spread`] `ρ`: the step on `θ_k` is
+//!   `step · (ρ·1 + (1 − ρ) φ_s/‖φ_s‖²)`, which still moves the latched state's mean by
+//!   `step` (the features sum to 1) and every other state's by at least `ρ · step`. A
+//!   latched choice whose best value hardly depends on the state (a pump's priming time:
+//!   the container fills in the same time whatever the levels) then learns from every
+//!   cycle, instead of each state's mean from the few cycles latched near it, whose means
+//!   otherwise wander apart and lag behind.
 //!
 //! The per-decision actor step is never taken along such an action, and the critic's
 //! `Q(s, a)` still sees its value as an action feature.
@@ -76,6 +93,8 @@ pub(crate) struct Latch<const FA: usize> {
     pub(crate) mu: f32,
     /// Its exploration σ (normalized units).
     pub(crate) sigma: f32,
+    /// The sample's standard score `(u − μ)/σ` as it was drawn.
+    pub(crate) z: f32,
 }
 
 /// Per continuous action: its latch, baseline and advantage scale.
@@ -93,8 +112,8 @@ pub(crate) struct CycleCredit<const FA: usize> {
 impl<const FA: usize> CycleCredit<FA> {
     /// Number of `f32`s of [`Self::save`]: latch present (0.0/1.0), latched μ, latched σ,
     /// advantage mean square, baseline started (0.0/1.0), latched `φ_s`, baseline weights,
-    /// mirror open (0.0/1.0), mirrored score.
-    pub(crate) const SNAPSHOT_F32S: usize = 7 + 2 * FA;
+    /// mirror open (0.0/1.0), mirrored score, latched score.
+    pub(crate) const SNAPSHOT_F32S: usize = 8 + 2 * FA;
 
     pub(crate) const fn new() -> Self {
         Self {
@@ -105,9 +124,10 @@ impl<const FA: usize> CycleCredit<FA> {
         }
     }
 
-    /// Latches a decision (replacing one that is waiting) whose sample had standard score
-    /// `z`: a fresh sample is mirrored by the next latched one, a mirrored one ends the pair.
-    pub(crate) fn latch(&mut self, latch: Latch<FA>, z: f32) {
+    /// Latches a decision (replacing one that is waiting): a fresh sample is mirrored by the
+    /// next latched one, a mirrored one ends the pair.
+    pub(crate) fn latch(&mut self, latch: Latch<FA>) {
+        let z = latch.z;
         self.latch = Some(latch);
         self.mirror = match self.mirror {
             Some(_) => None,
@@ -130,16 +150,18 @@ impl<const FA: usize> CycleCredit<FA> {
         self.latch.take().is_some()
     }
 
-    /// One cycle's reward `reward` for the latched sample `applied_u` (normalized); returns the
-    /// advantage, the latched state features and the step to take on `θ_kᵀφ` (`None`: nothing
-    /// latched or not finite). Consumes the latch and updates the baseline and the advantage
-    /// scale.
+    /// One cycle's reward `reward` for the latched sample, which ran at `applied_u`
+    /// (normalized); the step's score `z` is the sample's as drawn when `score_sampled`, else
+    /// `(applied_u − μ)/σ`. Returns the advantage, the latched state features and the step to
+    /// take on `θ_kᵀφ` (`None`: nothing latched or not finite). Consumes the latch and updates
+    /// the baseline and the advantage scale.
     pub(crate) fn outcome(
         &mut self,
         reward: f32,
         applied_u: f32,
         alpha: f32,
         baseline_alpha: f32,
+        score_sampled: bool,
     ) -> Option<(f32, [f32; FA], f32)> {
         let l = self.latch.take()?;
         if !(reward.is_finite() && applied_u.is_finite() && l.sigma > 0.0) {
@@ -150,7 +172,11 @@ impl<const FA: usize> CycleCredit<FA> {
         let advantage = reward - b;
         let ms =
             (1.0 - MEAN_SQUARE_RATE) * self.mean_square + MEAN_SQUARE_RATE * advantage * advantage;
-        let z = (applied_u - l.mu) / l.sigma;
+        let z = if score_sampled {
+            l.z
+        } else {
+            (applied_u - l.mu) / l.sigma
+        };
         let norm = if ms > 0.0 {
             (advantage / crate::math::sqrt(ms)).clamp(-ADVANTAGE_CLIP, ADVANTAGE_CLIP)
         } else {
@@ -185,6 +211,7 @@ impl<const FA: usize> CycleCredit<FA> {
         w.f32s(self.baseline.as_ref().unwrap_or(&[0.0; FA]));
         w.flag(self.mirror.is_some());
         w.f32(self.mirror.unwrap_or(0.0));
+        w.f32(self.latch.as_ref().map_or(0.0, |l| l.z));
     }
 
     /// Reads what [`Self::save`] wrote (values validated by the caller).
@@ -194,6 +221,7 @@ impl<const FA: usize> CycleCredit<FA> {
             ps: [0.0; FA],
             mu: r.f32(),
             sigma: r.f32(),
+            z: 0.0,
         };
         self.mean_square = r.f32();
         let started = r.flag();
@@ -202,6 +230,7 @@ impl<const FA: usize> CycleCredit<FA> {
         r.f32s(&mut baseline);
         let mirrored = r.flag();
         let z = r.f32();
+        latch.z = r.f32();
         self.latch = latched.then_some(latch);
         self.baseline = started.then_some(baseline);
         self.mirror = mirrored.then_some(z);
