@@ -7,9 +7,8 @@
 mod common;
 
 use std::sync::atomic::AtomicBool;
-use std::time::Duration;
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, relaxed_map_path};
 use ecoscan::cosim::InProcess;
 use plant_sim::device::{ClockMode, Device, DeviceConfig};
 use plant_sim::scenario::Scenario;
@@ -22,8 +21,11 @@ use runtime::transport::{ModbusTcp, TcpConfig, Transport};
 const EPISODES: u32 = 3;
 const DEMAND_L_PER_S: f64 = 0.1;
 
+/// The repository's map with the relaxed request timeout: a timeout on a busy machine would
+/// be a comm loss that makes two runs differ for reasons that are not the runtime's (the
+/// in-process path has no timeout).
 fn load_map() -> IoMap {
-    IoMap::load(io_map_path(), required_signals(true))
+    IoMap::load(relaxed_map_path(), required_signals(true))
         .expect("the repository's io_map.toml is valid")
 }
 
@@ -54,11 +56,8 @@ fn run_over_tcp(controller: &str) -> RunReport {
     let sim = SimProcess::lockstep(&[]);
     let mut map = load_map();
     map.set_device_addr(sim.addr);
-    let mut tcp_config = TcpConfig::from_device(map.device());
-    // A generous bound: the test machine is shared, and a timeout here would be a comm loss
-    // that makes two runs differ for reasons that are not the runtime's.
-    tcp_config.timeout = Duration::from_secs(2);
-    let mut transport = ModbusTcp::new(tcp_config).expect("client runtime");
+    let mut transport =
+        ModbusTcp::new(TcpConfig::from_device(map.device())).expect("client runtime");
     run_with(controller, &mut transport, &map)
 }
 

@@ -1,6 +1,6 @@
 //! The simulator process killed (SIGKILL) and restarted on the same port, again and again,
 //! during one run of one scanner over Modbus TCP (lockstep clock, the repository's
-//! io_map.toml, the `rule` controller wrapped in a counter of good / not-good periods).
+//! io_map.toml with the tests' relaxed request timeout, the `rule` controller wrapped in a counter of good / not-good periods).
 //!
 //! After each kill: every scan's commanded outputs are all off from the first scan that
 //! sees the loss (the bound is 2 scans), the interlocks count the loss, and the scan keeps
@@ -19,7 +19,7 @@ mod common;
 
 use std::time::Duration;
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, relaxed_map_path};
 use runtime::control::{
     Action, Commands, Controller, PeriodOutcome, PlantConstants, ProcessInputs, Rule, RuleConfig,
 };
@@ -76,7 +76,9 @@ fn kill_and_restart(restarts: u32, seed: u64) {
     let mut rng = seed;
     let mut sim = SimProcess::lockstep(&[]);
     let bind = format!("127.0.0.1:{}", sim.addr.port());
-    let mut map = IoMap::load(io_map_path(), required_signals(true)).expect("repository map");
+    // The relaxed map: an answer slower than the shipped timeout on a busy machine would be
+    // a comm loss that is not one of the test's.
+    let mut map = IoMap::load(relaxed_map_path(), required_signals(true)).expect("repository map");
     map.set_device_addr(sim.addr);
     let config = ScanConfig {
         clock: Clock::Lockstep { speed: 1.0 },
@@ -88,9 +90,6 @@ fn kill_and_restart(restarts: u32, seed: u64) {
     };
     let mut scanner = Scanner::new(&map, controller, config).expect("scanner");
     let mut tcp = TcpConfig::from_device(map.device());
-    // Generous: an answer slower than this on a busy machine would be a comm loss that is
-    // not one of the test's.
-    tcp.timeout = Duration::from_millis(500);
     tcp.reconnect_base = RECONNECT_BASE;
     tcp.reconnect_cap = RECONNECT_CAP;
     let mut transport = ModbusTcp::new(tcp).expect("client runtime");

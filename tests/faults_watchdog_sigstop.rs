@@ -14,7 +14,7 @@ mod common;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, relaxed_map_path};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use runtime::transport::{BitTable, Link, ModbusTcp, RegisterTable, TcpConfig, Transport};
@@ -90,13 +90,9 @@ fn watchdog_trips_when_the_runtime_is_frozen_and_clears_when_it_resumes() {
         "127.0.0.1:0",
         &["--clock", "realtime", "--watchdog-ms", &watchdog],
     );
-    // The repository's map with a 200 ms exchange timeout instead of its default: this test is
-    // about the watchdog, not about timeouts on a loaded test machine.
-    let text = std::fs::read_to_string(io_map_path()).expect("io_map.toml");
-    let default = "timeout_ms = 5\n";
-    assert!(text.contains(default), "the map's timeout line changed");
-    let map = std::env::temp_dir().join(format!("faults_watchdog_{}.toml", std::process::id()));
-    std::fs::write(&map, text.replace(default, "timeout_ms = 200\n")).expect("map");
+    // The relaxed map: this test is about the device's watchdog against a frozen runtime,
+    // not about request timeouts on a loaded test machine.
+    let map = relaxed_map_path();
     let run = RunProcess(
         Command::new(env!("CARGO_BIN_EXE_ecoscan"))
             .arg("run")

@@ -177,10 +177,11 @@ fn losing_module_2s_device_stops_only_what_depends_on_it() {
         assert!(line.ends_with(&format!("{signals} signals")), "{line}");
     }
     // Module 2's device is not the whole plant: the single-device map's reads of the other
-    // modules' addresses are refused (exception 02), naming the signals.
+    // modules' addresses are refused (exception 02), naming the signals. On the relaxed
+    // map: a request timed out on a busy machine would add signals to the count.
     let probe = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
         .args(["probe", "--map"])
-        .arg(common::io_map_path())
+        .arg(common::relaxed_map_path())
         .args(["--device", &addrs[1].to_string()])
         .output()
         .expect("ecoscan probe");

@@ -9,14 +9,15 @@ mod common;
 
 use std::process::{Command, Output};
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, relaxed_map_path};
 
-/// `ecoscan run --quiet` of `rule` against `sim` for 1 plant second at speed 10, with
-/// `clock` (None: the default).
+/// `ecoscan run --quiet` of `rule` on the relaxed map against `sim` for 1 plant second at
+/// speed 10, with `clock` (None: the default). These tests are about clocks, not request
+/// timeouts: a request timed out by a loaded machine would leave a step unconfirmed.
 fn run(sim: &SimProcess, clock: Option<&str>, report: &std::path::Path) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_ecoscan"));
     cmd.args(["run", "--quiet", "--map"])
-        .arg(io_map_path())
+        .arg(relaxed_map_path())
         .args(["--device", &sim.addr.to_string(), "--controller", "rule"])
         .args(["--duration", "1", "--speed", "10", "--report"])
         .arg(report);
@@ -112,7 +113,7 @@ fn a_device_clock_that_diverges_from_the_confirmed_steps_ends_the_run_with_exit_
     let sim = SimProcess::lockstep(&[]);
     let out = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
         .args(["run", "--quiet", "--map"])
-        .arg(io_map_path())
+        .arg(relaxed_map_path())
         .args(["--device", &sim.addr.to_string(), "--controller", "rule"])
         .args(["--cycle-ms", "100", "--device-step-ms", "100"])
         .args(["--duration", "60", "--speed", "1000", "--report"])

@@ -10,8 +10,9 @@ mod common;
 use std::path::Path;
 use std::process::Output;
 
-use common::{SimProcess, free_port, io_map_path, run_rule, run_rule_on};
+use common::{SimProcess, free_port, run_rule};
 
+/// [`run_rule`] (the relaxed map) for 2 plant seconds.
 fn run(addr: &str, report: &Path) -> Output {
     run_rule(addr, "2", report)
 }
@@ -70,18 +71,10 @@ fn a_device_that_is_not_running_is_named_and_fails_the_run() {
 fn a_wrong_unit_id_fails_every_request_and_the_run() {
     let dir = temp_dir("events-unit-id");
     let report = dir.join("report.json");
-    // The default map addresses unit 1. Its 5 ms request timeout is raised to 500 ms here:
-    // every failure must be the device's exception, and under a loaded machine a 5 ms
-    // timeout would add transport failures this test is not about.
-    let map = dir.join("io_map.toml");
-    let text = std::fs::read_to_string(io_map_path()).expect("the shipped map");
-    assert!(
-        text.contains("timeout_ms = 5\n"),
-        "the shipped map's timeout moved"
-    );
-    std::fs::write(&map, text.replace("timeout_ms = 5\n", "timeout_ms = 500\n")).expect("map");
+    // The default map addresses unit 1. On the relaxed map (`run` below) every failure must
+    // be the device's exception, not a transport timeout of a loaded machine.
     let sim = SimProcess::lockstep(&["--unit-id", "7"]);
-    let out = run_rule_on(&map, &sim.addr.to_string(), "2", &report);
+    let out = run(&sim.addr.to_string(), &report);
     let err = String::from_utf8_lossy(&out.stderr);
     let summary = String::from_utf8_lossy(&out.stdout);
     assert!(!out.status.success(), "{err}");

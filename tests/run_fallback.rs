@@ -8,13 +8,15 @@ mod common;
 
 use std::process::Command;
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, relaxed_map_path};
 
 #[test]
 fn a_level_that_is_never_good_is_demoted_once_and_the_run_goes_on() {
     let dir = std::env::temp_dir().join(format!("ecoscan-run-fallback-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let text = std::fs::read_to_string(io_map_path()).expect("io_map.toml");
+    // The relaxed map: a request timed out by a loaded machine would make a scan not good
+    // and move the counts below.
+    let text = std::fs::read_to_string(relaxed_map_path()).expect("the relaxed map");
     let block = "name = \"buffer_1_level\"\n";
     assert!(text.contains(block));
     let text = text.replace(block, &format!("{block}min = 200.0\nmax = 300.0\n"));

@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, relaxed_map_path};
 use runtime::control::PlantConstants;
 use runtime::control::learned::{Learned, LearnedConfig, SignalRanges};
 use runtime::retain;
@@ -16,7 +16,7 @@ use runtime::retain;
 fn run(addr: &str, file: &Path, seconds: u32) -> Output {
     Command::new(env!("CARGO_BIN_EXE_ecoscan"))
         .args(["run", "--map"])
-        .arg(io_map_path())
+        .arg(relaxed_map_path())
         .args(["--device", addr, "--controller", "learner"])
         .args([
             "--cycle-ms",

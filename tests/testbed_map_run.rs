@@ -1,5 +1,6 @@
-//! `ecoscan run --map tests/data/testbed_map.toml` of the learner against a real `ecoscan
-//! sim` process: every scan good but a stray one, the volumes measured by the runtime (the
+//! `ecoscan run --map tests/data/testbed_map.toml` (its request timeout relaxed, as every
+//! end-to-end test's not about timeouts) of the learner against a real `ecoscan sim`
+//! process: every scan good, the volumes measured by the runtime (the
 //! map has no volume counter), the safe state confirmed, exit 0. The testbed map has no
 //! `status` word (a real plant has none), so `--clock auto` would choose realtime; the run
 //! against the lockstep simulator says `--clock lockstep`. Its own test binary: no other
@@ -8,6 +9,7 @@
 
 mod common;
 
+use std::path::Path;
 use std::process::Command;
 
 #[test]
@@ -17,8 +19,10 @@ fn the_learner_runs_over_modbus_on_the_testbed_map() {
     std::fs::create_dir_all(&dir).expect("temp dir");
     let report = dir.join("report.json");
     let out = Command::new(env!("CARGO_BIN_EXE_ecoscan"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["run", "--quiet", "--map", "tests/data/testbed_map.toml"])
+        .args(["run", "--quiet", "--map"])
+        .arg(common::relaxed_copy(Path::new(
+            "tests/data/testbed_map.toml",
+        )))
         .args(["--device", &sim.addr.to_string(), "--clock", "lockstep"])
         .args([
             "--controller",
@@ -41,9 +45,7 @@ fn the_learner_runs_over_modbus_on_the_testbed_map() {
         serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("JSON");
     let cycles = json["cycles"].as_u64().expect("cycles");
     assert_eq!(cycles, 6000, "60 s of 10 ms scans");
-    // At most a stray scan whose request timed out on a loaded host.
-    let lost = json["comm_lost_cycles"].as_u64().expect("comm_lost_cycles");
-    assert!(lost <= cycles / 100, "{lost} scans lost");
+    assert_eq!(json["comm_lost_cycles"], 0, "{json}");
     assert_eq!(json["safe_state"], "confirmed");
     // No volume counter in the map: nothing the device reported, the runtime's own figures.
     assert!(json["device"].is_null(), "{}", json["device"]);

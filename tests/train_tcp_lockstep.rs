@@ -6,9 +6,7 @@
 
 mod common;
 
-use std::time::Duration;
-
-use common::SimProcess;
+use common::{SimProcess, relaxed_map_path};
 use ecoscan::train::sim::{Truth, run_episodes, run_on};
 use ecoscan::train::{TrainConfig, load_map, scan_config};
 use plant_sim::scenario::Scenario;
@@ -46,11 +44,11 @@ fn in_process_and_tcp_lockstep_give_identical_episodes() {
     )
     .expect("write scenario");
     let sim = SimProcess::lockstep(&["--scenario", scenario_file.to_str().expect("utf-8 path")]);
-    let mut map = load_map(&map_path).expect("map");
+    // The relaxed map over the wire: a timeout on a busy machine would be a comm loss that
+    // makes the two paths differ for reasons that are not the scan's.
+    let mut map = load_map(&relaxed_map_path()).expect("map");
     map.set_device_addr(sim.addr);
-    let mut tcp = TcpConfig::from_device(map.device());
-    tcp.timeout = Duration::from_secs(2);
-    let mut transport = ModbusTcp::new(tcp).expect("client");
+    let mut transport = ModbusTcp::new(TcpConfig::from_device(map.device())).expect("client");
     let learner = Learned::new(LearnedConfig::default(), SEED).expect("valid");
     let remote = run_on(
         &map,

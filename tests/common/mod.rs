@@ -98,6 +98,62 @@ pub fn io_map_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("io_map.toml")
 }
 
+/// The request timeout line of the shipped maps (`io_map.toml` and the maps in `tests/data`
+/// derived from it): 5 ms, right for a 10 ms scan on a real plant.
+pub const SHIPPED_TIMEOUT: &str = "timeout_ms = 5\n";
+/// The request timeout of the relaxed maps (see [`relaxed_copy`]).
+pub const RELAXED_TIMEOUT: &str = "timeout_ms = 500\n";
+
+/// `text`, a map's TOML, with every device's request timeout [`SHIPPED_TIMEOUT`] replaced by
+/// [`RELAXED_TIMEOUT`] and nothing else changed.
+///
+/// The end-to-end tests run `ecoscan sim` and `ecoscan run` as processes that keep each
+/// other busy (lockstep at high pacing), often several tests at once on a small machine: a
+/// scheduling delay longer than the shipped 5 ms then fails a request, which the run reports
+/// honestly (link lost, failed requests, unconfirmed steps) and which breaks every count a
+/// test not about timeouts asserts. Such tests run on a relaxed copy; tests about timeouts,
+/// watchdogs and communication loss keep the shipped map.
+///
+/// Panics if `text` has no [`SHIPPED_TIMEOUT`] line, so the copy cannot silently stop
+/// differing from the shipped map.
+pub fn relaxed(text: &str) -> String {
+    assert!(
+        text.contains(SHIPPED_TIMEOUT),
+        "the map has no {SHIPPED_TIMEOUT:?} line to relax"
+    );
+    text.replace(SHIPPED_TIMEOUT, RELAXED_TIMEOUT)
+}
+
+/// A [`relaxed`] copy of the map at `map` (relative to the repository root unless
+/// absolute), written into this test process's own temp directory under the same file name;
+/// its path. Panics if the map cannot be read or the copy written.
+pub fn relaxed_copy(map: &Path) -> PathBuf {
+    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join(map);
+    let text = std::fs::read_to_string(&source)
+        .unwrap_or_else(|e| panic!("read {}: {e}", source.display()));
+    let dir = std::env::temp_dir().join(format!("ecoscan-relaxed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir for the relaxed maps");
+    let name = source.file_name().expect("a map file name");
+    let copy = dir.join(name);
+    // Written to a unique name and renamed into place: tests of one process that copy the
+    // same map at once never read a half-written file.
+    let part = dir.join(format!(
+        "{}.{:?}.part",
+        name.to_string_lossy(),
+        std::thread::current().id()
+    ));
+    std::fs::write(&part, relaxed(&text)).expect("write the relaxed map");
+    std::fs::rename(&part, &copy).expect("rename the relaxed map into place");
+    copy
+}
+
+/// The repository's `io_map.toml` with a relaxed request timeout ([`relaxed`]): the map
+/// of every end-to-end test that is not about timeouts. Written once per test process.
+pub fn relaxed_map_path() -> PathBuf {
+    static PATH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PATH.get_or_init(|| relaxed_copy(&io_map_path())).clone()
+}
+
 /// A loopback port nothing listens on (bound by the kernel, then released).
 pub fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -106,10 +162,11 @@ pub fn free_port() -> u16 {
         .port()
 }
 
-/// `ecoscan run --quiet` of the `rule` controller against `addr` for `duration_s` plant
-/// seconds at speed 1000, writing its report to `report`.
+/// `ecoscan run --quiet` of the `rule` controller on the relaxed map
+/// ([`relaxed_map_path`]) against `addr` for `duration_s` plant seconds at speed 1000,
+/// writing its report to `report`.
 pub fn run_rule(addr: &str, duration_s: &str, report: &Path) -> Output {
-    run_rule_on(&io_map_path(), addr, duration_s, report)
+    run_rule_on(&relaxed_map_path(), addr, duration_s, report)
 }
 
 /// [`run_rule`] with another map.
