@@ -1,17 +1,20 @@
 //! `ecoscan run`: the scan loop against the Modbus TCP device named by an io_map.toml.
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context as _, bail};
 use clap::{Args, ValueEnum};
+use runtime::control::Controller;
 use runtime::control::retained::RetainedLearner;
-use runtime::control::{ControlConfig, ControllerKind, PlantConstants, default_learner};
+use runtime::control::{ControlConfig, ControllerKind, default_learner};
 use runtime::process::required_signals;
 use runtime::scan::{
     Clock, DeviceClock, RunReport, ScanConfig, Scanner, check_clock, clock_device, device_clock,
 };
+use runtime::snapshot::Snapshot;
 use runtime::timing::{RtConfig, WakeStrategy};
 use runtime::transport::{ModbusTcp, TcpConfig};
 
@@ -84,6 +87,11 @@ pub struct RunArgs {
     /// Events are logged either way.
     #[arg(long)]
     quiet: bool,
+    /// Serve the running soft-PLC as an OPC UA server on HOST:PORT (e.g. 127.0.0.1:4840):
+    /// anonymous and read-only; an address that is not loopback is served with a warning.
+    /// Its endpoint URL is printed at start.
+    #[arg(long, value_name = "HOST:PORT")]
+    opcua: Option<SocketAddr>,
 }
 
 /// Run `ecoscan run`.
@@ -98,6 +106,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut map = runtime::io_map::IoMap::load(&args.map, required_signals(stepping))
         .map_err(|errors| anyhow::anyhow!("{errors}"))?;
     set_device_addrs(&mut map, &args.device)?;
+    // Bound before the device is probed and before the first scan: a port in use ends the
+    // run here.
+    let opcua = match args.opcua {
+        Some(addr) => {
+            if !addr.ip().is_loopback() {
+                eprintln!(
+                    "warning: --opcua {addr} is not loopback: anonymous read access for anyone who can reach it"
+                );
+            }
+            Some(crate::opcua::bind(addr)?)
+        }
+        None => None,
+    };
     let clock = choose_clock(&map, args.clock, args.speed)?;
     let plant = *map.plant();
     if args.retain.is_some() && args.controller != ControllerKind::Learner {
@@ -158,15 +179,33 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         clock.name(),
         args.cycle_ms
     );
-    let report = match &args.retain {
-        Some(file) => run_retained(&map, &plant, &args, file, &mut transports, config, &stop)?,
-        None => {
-            let controller = args.controller.build(&plant, args.seed)?;
-            let mut scanner = Scanner::new(&map, controller, config)?;
-            let status_line = status_line_wanted(args.quiet);
-            run_with_events(&mut scanner, &map, &mut transports, &stop, status_line)?
+    let snapshot = Arc::new(Snapshot::new(&map));
+    let serving = match opcua {
+        Some(listener) => {
+            let period = std::time::Duration::from_secs_f64(args.cycle_ms / 1000.0 / args.speed);
+            let name = args.controller.name();
+            let serving = listener.serve(&map, name, Arc::clone(&snapshot), period)?;
+            eprintln!("OPC UA server: {} (anonymous, read-only)", serving.url());
+            Some(serving)
         }
+        None => None,
     };
+    let live = serving.as_ref().map(|_| snapshot);
+    let report = match &args.retain {
+        Some(file) => run_retained(&map, &args, file, &mut transports, config, &stop, live),
+        None => args
+            .controller
+            .build(&plant, args.seed)
+            .map_err(anyhow::Error::from)
+            .and_then(|controller| {
+                let mut scanner = Scanner::new(&map, controller, config)?;
+                run_scanner(&mut scanner, &map, &mut transports, &stop, args.quiet, live)
+            }),
+    };
+    if let Some(Err(e)) = serving.map(crate::opcua::Serving::shutdown) {
+        eprintln!("warning: {e}");
+    }
+    let report = report?;
     for line in report.realtime.warnings() {
         eprintln!("warning: {line}");
     }
@@ -184,6 +223,22 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     let why: Vec<String> = problems.iter().map(ToString::to_string).collect();
     bail!("the run failed: {}", why.join("; "))
+}
+
+/// Run `scanner` with its events logged, publishing into `live` when given (the OPC UA
+/// server's snapshot).
+fn run_scanner<C: Controller>(
+    scanner: &mut Scanner<C>,
+    map: &runtime::io_map::IoMap,
+    transports: &mut [&mut ModbusTcp],
+    stop: &AtomicBool,
+    quiet: bool,
+    live: Option<Arc<Snapshot>>,
+) -> anyhow::Result<RunReport> {
+    if let Some(snapshot) = live {
+        scanner.attach_snapshot(snapshot)?;
+    }
+    run_with_events(scanner, map, transports, stop, status_line_wanted(quiet))
 }
 
 /// The longest the start-up read of the device's clock waits for an answer.
@@ -231,15 +286,18 @@ fn choose_clock(map: &runtime::io_map::IoMap, arg: ClockArg, speed: f64) -> anyh
 /// and once more when the run ends (also on Ctrl-C / SIGTERM, which end the run normally).
 fn run_retained(
     map: &runtime::io_map::IoMap,
-    plant: &PlantConstants,
     args: &RunArgs,
     file: &Path,
     transports: &mut [&mut ModbusTcp],
     config: ScanConfig,
     stop: &AtomicBool,
+    live: Option<Arc<Snapshot>>,
 ) -> anyhow::Result<RunReport> {
-    let (retained, loaded) =
-        RetainedLearner::open(default_learner(plant, args.seed)?, file, args.retain_every)?;
+    let (retained, loaded) = RetainedLearner::open(
+        default_learner(map.plant(), args.seed)?,
+        file,
+        args.retain_every,
+    )?;
     match loaded {
         Some(n) => eprintln!("retain: {} loaded ({n} episodes learned)", file.display()),
         None => eprintln!(
@@ -249,8 +307,7 @@ fn run_retained(
         ),
     }
     let mut scanner = Scanner::new(map, retained, config)?;
-    let status_line = status_line_wanted(args.quiet);
-    let report = run_with_events(&mut scanner, map, transports, stop, status_line)?;
+    let report = run_scanner(&mut scanner, map, transports, stop, args.quiet, live)?;
     let counts = scanner.controller_mut().finish()?;
     eprintln!(
         "retain: {} written ({} episodes learned; {} background saves, {} skipped)",

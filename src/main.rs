@@ -11,7 +11,8 @@
 //! print an io_map), `demo` (the main job), `cmd_probe` (read every signal once),
 //! `cmd_jitter` (wake-up lateness). What several of them share (shutdown signals, the
 //! machine description, JSON reports) is in `cli_support`; `run_events` is `run`'s event
-//! log and status line (a thread outside the scan); evaluation and pictures are in
+//! log and status line (a thread outside the scan); `opcua` is `run --opcua`'s OPC UA server
+//! (cargo feature `opcua`, on by default); evaluation and pictures are in
 //! the library ([`ecoscan::eval`], [`ecoscan::plot`]).
 
 mod cli_support;
@@ -22,6 +23,7 @@ mod cmd_run;
 mod cmd_sim;
 mod cmd_train;
 mod demo;
+mod opcua;
 mod run_events;
 
 use clap::{Parser, Subcommand};

@@ -18,6 +18,9 @@ use runtime::events::{self, Describer, LiveStatus, Monitor, Received, Severity, 
 use runtime::io_map::IoMap;
 use runtime::scan::{RunReport, Scanner};
 use runtime::transport::Transport;
+use tracing_subscriber::filter::{LevelFilter, Targets};
+use tracing_subscriber::layer::SubscriberExt as _;
+use tracing_subscriber::util::SubscriberInitExt as _;
 
 /// Events the queue holds before the scan drops (and counts) new ones.
 const QUEUE_CAPACITY: usize = 1024;
@@ -31,14 +34,36 @@ pub fn status_line_wanted(quiet: bool) -> bool {
     !quiet && std::io::stderr().is_terminal()
 }
 
-/// Log to stderr through `tracing` (colours only on a terminal).
+/// Log to stderr through `tracing` (colours only on a terminal): ecoscan's events from
+/// INFO up, the OPC UA stack's (targets `opcua*`) errors only, or what `RUST_LOG` asks in
+/// `target=level,...` form (e.g. `RUST_LOG=info,opcua_server=debug`).
 pub fn init_logging() {
+    let filter = match std::env::var("RUST_LOG") {
+        Ok(asked) => asked.parse::<Targets>().unwrap_or_else(|e| {
+            eprintln!("warning: RUST_LOG={asked}: {e}; logging the default");
+            default_filter()
+        }),
+        Err(_) => default_filter(),
+    };
     let _ = tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::stderr().is_terminal())
         .with_target(false)
-        .with_max_level(tracing::Level::INFO)
+        .with_max_level(tracing::Level::TRACE)
+        .finish()
+        .with(filter)
         .try_init();
+}
+
+/// ecoscan's INFO and up; of the OPC UA stack errors only (its start-up lines and the
+/// warnings about the application certificate an unencrypted endpoint does not need would
+/// crowd the run's own lines), and none of its certificate store (which reports the missing
+/// certificate as an error).
+fn default_filter() -> Targets {
+    Targets::new()
+        .with_default(LevelFilter::INFO)
+        .with_target("opcua", LevelFilter::ERROR)
+        .with_target("opcua_crypto::certificate_store", LevelFilter::OFF)
 }
 
 /// Run `scanner` with its events logged by a thread of this module (and the status line
