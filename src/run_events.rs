@@ -57,13 +57,15 @@ pub fn init_logging() {
 
 /// ecoscan's INFO and up; of the OPC UA stack errors only (its start-up lines and the
 /// warnings about the application certificate an unencrypted endpoint does not need would
-/// crowd the run's own lines), and none of its certificate store (which reports the missing
-/// certificate as an error).
+/// crowd the run's own lines), and nothing of the two modules that report that missing
+/// certificate as an error: the certificate store at start, the secure channel at each
+/// client's connection (ecoscan serves SecurityPolicy None only: no certificate is used).
 fn default_filter() -> Targets {
     Targets::new()
         .with_default(LevelFilter::INFO)
         .with_target("opcua", LevelFilter::ERROR)
         .with_target("opcua_crypto::certificate_store", LevelFilter::OFF)
+        .with_target("opcua_core::comms::secure_channel", LevelFilter::OFF)
 }
 
 /// Run `scanner` with its events logged by a thread of this module (and the status line

@@ -278,6 +278,12 @@ fn an_asyncua_client_browses_reads_subscribes_and_sees_comm_loss() {
         "ecoscan run did not end on SIGTERM:\n{run_text}"
     );
     assert!(!run_text.contains("panicked"), "{run_text}");
+    // The stack's complaints about the certificate an unencrypted endpoint does not need
+    // stay out of the run's stderr.
+    assert!(
+        !run_text.contains("certificate") && !run_text.contains("private key"),
+        "{run_text}"
+    );
     assert!(
         !run_text.contains("warning: OPC UA server"),
         "the server did not shut down cleanly:\n{run_text}"
