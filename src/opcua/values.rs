@@ -220,7 +220,7 @@ pub const CONTROLLER: [Field; 9] = [
     },
     Field {
         name: "exploration_sigma",
-        description: "The learner's exploration width (standard deviation of its action noise)",
+        description: "The learner's exploration width: its action noise's standard deviation as a fraction of each action's range",
         unit: "",
         kind: Kind::Double,
         // A controller that does not explore has none.

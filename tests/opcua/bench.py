@@ -7,7 +7,8 @@ realtime `ecoscan sim` at 10 ms cycles, in three configurations, interleaved, se
                  rate (sampling 10 ms, publishing 50 ms)
 
 Each run's execution time (wake-up to the end of the scan's write, p50 and p99) and wake-up
-lateness come from its --report JSON; the script prints every run, then the median of each
+lateness come from its --report JSON, the CPU shares of its scan thread and of its `opcua`
+thread from /proc (Linux); the script prints every run, then the median of each
 configuration over the rounds and the subscribed/off ratio of the exec medians.
 
     python tests/opcua/bench.py --ecoscan target/release/ecoscan --rounds 3 --seconds 30
@@ -24,6 +25,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 
 from asyncua import Client, ua
 
@@ -63,6 +65,23 @@ async def subscribe_all(url, seconds_left):
     return len(variables), count[0]
 
 
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_ticks(pid):
+    """CPU ticks (user + system) of the run's scan thread (its main thread) and of its
+    `opcua` thread, and the wall time (s) they were read at."""
+    ticks = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{tid}/stat") as f:
+            stat = f.read()
+        name = stat[stat.index("(") + 1:stat.rindex(")")]
+        fields = stat[stat.rindex(")") + 2:].split()
+        key = "scan" if tid == str(pid) else name
+        ticks[key] = ticks.get(key, 0) + int(fields[11]) + int(fields[12])
+    return ticks, None, time.monotonic()
+
+
 def one_run(ecoscan, config, seconds, sim_addr, out):
     report = os.path.join(out, f"report-{config}.json")
     cmd = [ecoscan, "run", "--quiet", "--map", MAP, "--device", sim_addr, "--clock", "realtime",
@@ -71,7 +90,7 @@ def one_run(ecoscan, config, seconds, sim_addr, out):
         cmd += ["--opcua", "127.0.0.1:0"]
     run = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     extra = ""
-    if config == "subscribed":
+    if config != "off":
         url = None
         for line in run.stderr:
             m = re.search(r"(opc\.tcp://\S+)", line)
@@ -80,9 +99,17 @@ def one_run(ecoscan, config, seconds, sim_addr, out):
                 break
         if url is None:
             raise RuntimeError("no endpoint URL from ecoscan run")
+        before = cpu_ticks(run.pid)
         # Until shortly before the run ends.
-        variables, notes = asyncio.run(asyncio.wait_for(subscribe_all(url, seconds - 2), seconds + 30))
-        extra = f" ({variables} variables, {notes} notifications)"
+        if config == "subscribed":
+            variables, notes = asyncio.run(asyncio.wait_for(subscribe_all(url, seconds - 3), seconds + 30))
+            extra = f", {variables} variables, {notes} notifications"
+        else:
+            time.sleep(seconds - 3)
+        after = cpu_ticks(run.pid)
+        wall = (after[2] - before[2])
+        share = {k: (after[0].get(k, 0) - before[0].get(k, 0)) / CLK_TCK / wall for k in after[0]}
+        extra = f" (CPU: scan thread {100 * share.get('scan', 0):.1f} %, opcua thread {100 * share.get('opcua', 0):.1f} %{extra})"
     run.communicate(timeout=seconds + 60)
     with open(report) as f:
         r = json.load(f)
