@@ -1,5 +1,7 @@
 //! The server proper: the stack's configuration, its thread and runtime, start and
-//! shutdown. Nothing here panics.
+//! shutdown. Nothing here panics; the stack's builder does when the process's current
+//! directory is gone (its default configuration reads it), on the server's thread, which
+//! [`OpcUaServer::start`] then reports as [`OpcUaError::Panicked`].
 
 use std::net::{SocketAddr, TcpListener};
 use std::path::PathBuf;
@@ -73,11 +75,15 @@ impl OpcUaServer {
                 pki,
             }),
             // The thread ended before it was ready: its result says why.
-            Err(mpsc::RecvError) => Err(match thread.join() {
-                Ok(Err(e)) => e,
-                Ok(Ok(())) => OpcUaError::Serve("ended before it served".to_owned()),
-                Err(_) => OpcUaError::Panicked,
-            }),
+            Err(mpsc::RecvError) => {
+                // Best effort, as in `shutdown`.
+                let _ = std::fs::remove_dir_all(&pki);
+                Err(match thread.join() {
+                    Ok(Err(e)) => e,
+                    Ok(Ok(())) => OpcUaError::Serve("ended before it served".to_owned()),
+                    Err(_) => OpcUaError::Panicked,
+                })
+            }
         }
     }
 

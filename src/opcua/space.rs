@@ -17,8 +17,9 @@
 //! without a range). Every variable is readable only (AccessLevel CurrentRead) and starts
 //! BadWaitingForInitialData.
 //!
-//! Nothing here panics: every node built has a NodeId, a browse name and a data type, what
-//! the stack's builder asserts.
+//! Nothing here panics: every node built has a NodeId, a browse name and a data type (what
+//! the stack's builders assert), and `ns` must be a namespace of the address space (what
+//! `add_folder` asserts): the server passes its node manager's own.
 
 use opcua::server::address_space::{AddressSpace, NodeType, VariableBuilder};
 use opcua::types::{
@@ -254,4 +255,150 @@ pub fn build(
     let scan = b.folder("ScanStatistics", "ScanStatistics", &root);
     b.fields(&SCAN, 0, "ScanStatistics", &scan);
     b.published
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use opcua::server::address_space::NodeBase as _;
+
+    const MAP: &str = r#"
+[device]
+name = "plc"
+host = "127.0.0.1"
+port = 5020
+unit_id = 1
+timeout_ms = 5
+
+[[signal]]
+name = "pump_on"
+table = "coil"
+address = 0
+type = "bool"
+description = "the pump"
+
+[[signal]]
+name = "level"
+table = "input_register"
+address = 0
+type = "u16"
+scale = 0.1
+unit = "%"
+min = 0.0
+max = 100.0
+
+[[signal]]
+name = "speed"
+table = "holding_register"
+address = 0
+type = "u16"
+unit = "rpm"
+"#;
+
+    fn built() -> (AddressSpace, Vec<Published>, IoMap) {
+        let map = IoMap::parse("test.toml", MAP, &[]).expect("the test map");
+        let mut space = AddressSpace::new();
+        space.add_namespace("urn:test", 2);
+        let published = build(&mut space, 2, &map, "rule", 10.0);
+        (space, published, map)
+    }
+
+    fn node<'a>(space: &'a AddressSpace, path: &str) -> Option<&'a NodeType> {
+        space.find(&NodeId::new(2, path))
+    }
+
+    /// The value of the variable at `path` when it is a structure.
+    fn property(space: &AddressSpace, path: &str) -> Option<ExtensionObject> {
+        let Some(NodeType::Variable(v)) = node(space, path) else {
+            return None;
+        };
+        match read(v).value {
+            Some(Variant::ExtensionObject(o)) => Some(o),
+            _ => None,
+        }
+    }
+
+    fn read(v: &opcua::server::address_space::Variable) -> DataValue {
+        v.value(
+            opcua::types::TimestampsToReturn::Both,
+            &opcua::types::NumericRange::None,
+            &opcua::types::DataEncoding::Binary,
+            0.0,
+        )
+    }
+
+    #[test]
+    fn one_folder_per_device_and_table_the_map_uses() {
+        let (space, _, _) = built();
+        let table = [
+            ("Devices/plc", true),
+            ("Devices/plc/coil", true),
+            ("Devices/plc/input_register", true),
+            ("Devices/plc/holding_register", true),
+            ("Devices/plc/discrete_input", false),
+            ("Controller/interlocks", true),
+            ("ScanStatistics", true),
+        ];
+        for (path, exists) in table {
+            assert_eq!(
+                matches!(node(&space, path), Some(NodeType::Object(_))),
+                exists,
+                "{path}"
+            );
+        }
+    }
+
+    #[test]
+    fn signals_carry_description_units_and_range_where_the_map_gives_them() {
+        let (space, _, _) = built();
+        // (signal path, description, unit property, range property)
+        let table = [
+            ("Devices/plc/coil/pump_on", "the pump", None, None),
+            (
+                "Devices/plc/input_register/level",
+                "",
+                Some("%"),
+                Some((0.0, 100.0)),
+            ),
+            ("Devices/plc/holding_register/speed", "", Some("rpm"), None),
+        ];
+        for (path, description, unit, range) in table {
+            let Some(NodeType::Variable(v)) = node(&space, path) else {
+                panic!("{path}: no variable");
+            };
+            assert_eq!(
+                v.description().map(|d| d.text.as_ref()),
+                Some(description),
+                "{path}"
+            );
+            assert!(!v.is_writable() && !v.is_user_writable(), "{path} writable");
+            let shown_unit = property(&space, &format!("{path}/EngineeringUnits")).and_then(|o| {
+                o.inner_as::<EUInformation>()
+                    .map(|u| u.display_name.text.as_ref().to_owned())
+            });
+            assert_eq!(shown_unit.as_deref(), unit, "{path} unit");
+            let shown_range = property(&space, &format!("{path}/EURange"))
+                .and_then(|o| o.inner_as::<Range>().map(|r| (r.low, r.high)));
+            assert_eq!(shown_range, range, "{path} range");
+        }
+    }
+
+    #[test]
+    fn every_published_variable_starts_waiting_for_its_first_value() {
+        let (space, published, map) = built();
+        let fields =
+            DEVICE.len() + CONTROLLER.len() + 2 * values::interlock_names().count() + SCAN.len();
+        assert_eq!(published.len(), map.signals().len() + fields);
+        for p in &published {
+            let Some(NodeType::Variable(v)) = space.find(&p.id) else {
+                panic!("{:?}: no variable", p.id);
+            };
+            assert_eq!(
+                read(v).status,
+                Some(StatusCode::BadWaitingForInitialData),
+                "{:?}",
+                p.id
+            );
+        }
+    }
 }
