@@ -86,9 +86,9 @@ impl Updater {
         }
     }
 
-    /// The variables that changed since the last call, with their new values (none when the
-    /// scan published nothing new or the read was torn).
-    /// (Indices into the published variables.)
+    /// Append to `out` the variables (indices into the published ones) that changed since
+    /// the last call, with their new values: none when the scan published nothing new or
+    /// the read was torn.
     fn changes(&mut self, out: &mut Vec<(usize, DataValue)>) {
         if self.snapshot.sequence() == self.sequence || !self.snapshot.read_into(&mut self.view) {
             return;

@@ -168,9 +168,17 @@ async def main(url, signals, scan_ms):
         names = await wait_until(inputs, lambda st: all(x == "BadCommunicationError" for x in st), LOSS_S)
         lost = [x for x in names if x != "BadCommunicationError"]
         check("comm loss: every input BadCommunicationError", not lost, f"others: {sorted(set(lost))}" if lost else "")
-        during = {st for n in inputs for _, st in handler.seen.get(n.nodeid, [])}
+        # Notifications come a publishing interval after the change, reads at once: wait
+        # (bounded) for them too.
+        bad_statuses = {"UncertainLastUsableValue", "BadCommunicationError"}
+        deadline = asyncio.get_running_loop().time() + LOSS_S
+        while True:
+            during = {st for n in inputs for _, st in handler.seen.get(n.nodeid, [])}
+            if during & bad_statuses or asyncio.get_running_loop().time() > deadline:
+                break
+            await asyncio.sleep(0.05)
         check("comm loss: the subscription saw the statuses turn bad",
-              bool(during & {"UncertainLastUsableValue", "BadCommunicationError"}), f"{sorted(during)}")
+              bool(during & bad_statuses), f"{sorted(during)}")
         link_up = await link.read_data_value(raise_on_bad_status=False)
         check("comm loss: link_up false", link_up.Value.Value is False, f"{link_up.Value.Value} {link_up.StatusCode.name}")
 
