@@ -5,9 +5,9 @@
 //! keeps up, and the latest one when it does not.
 //!
 //! Each DataValue: the value, the status code (a tag's quality, see
-//! [`super::values::tag_status`]), the SourceTimestamp (a tag's read time converted to wall
-//! time; for computed variables, the time the snapshot was read) and the ServerTimestamp
-//! (now). Nothing here panics.
+//! [`super::values::tag_status`]), the SourceTimestamp (a good tag's read time converted to
+//! wall time; for an uncertain or bad tag and for computed variables, the time the snapshot
+//! that showed it was read) and the ServerTimestamp (now). Nothing here panics.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -103,8 +103,14 @@ impl Updater {
             *last = Some(sample);
             let source_timestamp = match published.source {
                 Source::Signal { .. } if sample.time_ns == 0 => None,
-                Source::Signal { .. } => Some(self.clock.date_time(sample.time_ns)),
-                Source::Field { .. } => Some(now),
+                Source::Signal { .. } if sample.status == StatusCode::Good => {
+                    Some(self.clock.date_time(sample.time_ns))
+                }
+                // Uncertain or bad: when the status was recognised (OPC UA Part 4, the
+                // DataValue's SourceTimestamp), not the last good read the tag's time still
+                // holds. (The stack also holds back a change whose source timestamp is less
+                // than a sampling interval after the last one.)
+                Source::Signal { .. } | Source::Field { .. } => Some(now),
             };
             out.push((
                 i,

@@ -134,8 +134,12 @@ async def main(url, signals, scan_ms):
                                             RequestedLifetimeCount=1000,
                                             RequestedMaxKeepAliveCount=10, Priority=0),
             handler)
-        await sub.subscribe_data_change(all_nodes + [scans, link], sampling_interval=scan_ms,
-                                        queuesize=10)
+        # Trigger StatusValue asked for explicitly: async-opcua 0.19 compares only the
+        # value for a monitored item without a filter, so a status change with the value
+        # unchanged (a comm loss) would not be notified.
+        status_value = ua.DataChangeFilter(Trigger=ua.DataChangeTrigger.StatusValue)
+        await sub._subscribe(all_nodes + [scans, link], ua.AttributeIds.Value, mfilter=status_value,
+                             queuesize=10, sampling_interval=scan_ms)
         window_s = 3.0
         await asyncio.sleep(window_s)
         counted = handler.seen.get(scans.nodeid, [])
