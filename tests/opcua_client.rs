@@ -32,6 +32,17 @@ const IN_USE: Duration = Duration::from_secs(30);
 /// The range the test map gives the percent levels (engineering units).
 const LEVEL_RANGE: (f64, f64) = (0.0, 150.0);
 
+/// A child process killed (and reaped) when dropped: a failed assertion leaves no run or
+/// script behind.
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// The lines of a child's pipe, read on a thread of their own.
 fn lines(pipe: impl std::io::Read + Send + 'static) -> Receiver<String> {
     let (send, receive) = mpsc::channel();
@@ -166,8 +177,8 @@ fn an_asyncua_client_browses_reads_subscribes_and_sees_comm_loss() {
 
     let mut sim = SimProcess::spawn_at("127.0.0.1:0", &["--clock", "lockstep"]);
     let bind = sim.addr.to_string();
-    let mut ecoscan = run(&map_path, &sim, "127.0.0.1:0");
-    let stderr = lines(ecoscan.stderr.take().expect("piped stderr"));
+    let mut ecoscan = Killed(run(&map_path, &sim, "127.0.0.1:0"));
+    let stderr = lines(ecoscan.0.stderr.take().expect("piped stderr"));
     let mut run_log = Vec::new();
     let url = wait_line(&stderr, &mut run_log, START, |l| l.contains("opc.tcp://"))
         .and_then(|l| {
@@ -181,17 +192,19 @@ fn an_asyncua_client_browses_reads_subscribes_and_sees_comm_loss() {
         .trim_end_matches('/')
         .to_owned();
 
-    let mut script = Command::new(&python)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/opcua/check_server.py"))
-        .args(["--url", &url, "--scan-ms", "10", "--signals"])
-        .arg(&signals)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot start {python}: {e}"));
-    let mut to_script = script.stdin.take().expect("piped stdin");
-    let from_script = lines(script.stdout.take().expect("piped stdout"));
+    let mut script = Killed(
+        Command::new(&python)
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/opcua/check_server.py"))
+            .args(["--url", &url, "--scan-ms", "10", "--signals"])
+            .arg(&signals)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {python}: {e}")),
+    );
+    let mut to_script = script.0.stdin.take().expect("piped stdin");
+    let from_script = lines(script.0.stdout.take().expect("piped stdout"));
     let mut script_log = Vec::new();
     let deadline = Instant::now() + SCRIPT;
     let result = loop {
@@ -213,6 +226,7 @@ fn an_asyncua_client_browses_reads_subscribes_and_sees_comm_loss() {
         }
     };
     let status = script
+        .0
         .wait()
         .expect("the script ends after its result line");
     let script_text = script_log.join("\n");
@@ -254,17 +268,16 @@ fn an_asyncua_client_browses_reads_subscribes_and_sees_comm_loss() {
 
     // The first run ends normally on SIGTERM, its server shut down.
     nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(ecoscan.id() as i32),
+        nix::unistd::Pid::from_raw(ecoscan.0.id() as i32),
         nix::sys::signal::Signal::SIGTERM,
     )
     .expect("SIGTERM");
     let end = Instant::now() + START;
     let exit = loop {
-        if let Some(exit) = ecoscan.try_wait().expect("wait for ecoscan run") {
+        if let Some(exit) = ecoscan.0.try_wait().expect("wait for ecoscan run") {
             break Some(exit);
         }
         if Instant::now() > end {
-            let _ = ecoscan.kill();
             break None;
         }
         std::thread::sleep(Duration::from_millis(20));
