@@ -1,15 +1,17 @@
 //! `ecoscan run --opcua` against a third-party OPC UA client: Python's `asyncua` (2.1.0)
 //! runs `tests/opcua/check_server.py` against a real run of the `rule` controller on a real
 //! `ecoscan sim` process (lockstep, 10 ms scans at real-time pace), on a copy of the
-//! repository's map that gives every signal a description and the level signals a range.
+//! repository's map that gives every signal a description and the level signals a range (and
+//! the end-to-end tests' relaxed request timeout, `tests/common`).
 //! The script browses, reads, subscribes, is refused a write; this test kills the
 //! simulator and starts another on the same port when the script asks, and the script sees
 //! the statuses turn bad and good again. Then a second run on the same `--opcua` port must
 //! fail at once, naming the address, before it starts scanning.
 //!
-//! The Python comes from `ECOSCAN_PYTHON` (a virtual environment with `asyncua==2.1.0`;
-//! `.ci/run` makes one and sets it). Without it the test fails and says how to make one:
-//! it is never skipped.
+//! The Python comes from `ECOSCAN_PYTHON` (`.ci/run` makes a virtual environment and sets
+//! it), or else from a virtual environment the test makes under cargo's target directory
+//! with the client pinned in `tests/opcua/requirements.txt`. When neither works the test
+//! fails and says why: it is never skipped.
 
 mod common;
 
@@ -19,7 +21,7 @@ use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc::{self, Receiver};
 use std::time::{Duration, Instant};
 
-use common::{SimProcess, io_map_path};
+use common::{SimProcess, relaxed_map_path};
 use runtime::io_map::{DataType, IoMap};
 
 /// The longest the run may take to start serving (a debug build on a loaded machine).
@@ -79,10 +81,10 @@ fn wait_line(
     }
 }
 
-/// The repository's map with a description for every signal and [`LEVEL_RANGE`] for every
+/// The repository's map (relaxed timeout) with a description for every signal and [`LEVEL_RANGE`] for every
 /// signal in percent.
 fn test_map(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(io_map_path()).expect("repository map");
+    let text = std::fs::read_to_string(relaxed_map_path()).expect("repository map");
     let mut out = String::new();
     let mut lines = text.lines().peekable();
     while let Some(line) = lines.next() {
@@ -136,14 +138,75 @@ fn expected(map: &IoMap) -> serde_json::Value {
     serde_json::Value::Array(signals)
 }
 
+/// The Python with the pinned client (`tests/opcua/requirements.txt`): `ECOSCAN_PYTHON` if
+/// set, else a virtual environment this test makes once under cargo's target directory
+/// (`python3 -m venv`, `pip install -r`; needs `python3` and the package index). Any step
+/// that fails fails the test, saying which and how to set `ECOSCAN_PYTHON` instead.
 fn python() -> String {
-    std::env::var("ECOSCAN_PYTHON").unwrap_or_else(|_| {
-        panic!(
-            "ECOSCAN_PYTHON is not set: this test needs a Python with asyncua 2.1.0. Make one with\n  \
-             python3 -m venv DIR && DIR/bin/pip install asyncua==2.1.0\n\
-             and run with ECOSCAN_PYTHON=DIR/bin/python (.ci/run does this)"
-        )
-    })
+    if let Ok(python) = std::env::var("ECOSCAN_PYTHON") {
+        return python;
+    }
+    let requirements = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/opcua/requirements.txt");
+    let pin = std::fs::read_to_string(&requirements).expect("tests/opcua/requirements.txt");
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("venv-ua");
+    let python = venv.join("bin/python");
+    // The environment holds the pin when pip's own record of the package says so.
+    let holds_pin = || {
+        Command::new(&python)
+            .args(["-m", "pip", "freeze", "--disable-pip-version-check"])
+            .output()
+            .is_ok_and(|o| {
+                o.status.success()
+                    && pin.lines().all(|p| {
+                        String::from_utf8_lossy(&o.stdout)
+                            .lines()
+                            .any(|l| l == p.trim())
+                    })
+            })
+    };
+    if !holds_pin() {
+        let step = |what: &str, cmd: &mut Command| {
+            let out = cmd
+                .output()
+                .unwrap_or_else(|e| panic!("{what}: {e}{}", setup_hint()));
+            assert!(
+                out.status.success(),
+                "{what} failed: {}{}",
+                String::from_utf8_lossy(&out.stderr),
+                setup_hint()
+            );
+        };
+        step(
+            "python3 -m venv",
+            Command::new("python3").arg("-m").arg("venv").arg(&venv),
+        );
+        step(
+            "pip install -r tests/opcua/requirements.txt",
+            Command::new(&python)
+                .args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                    "-r",
+                ])
+                .arg(&requirements),
+        );
+        assert!(
+            holds_pin(),
+            "{} does not hold {pin}{}",
+            venv.display(),
+            setup_hint()
+        );
+    }
+    python.to_string_lossy().into_owned()
+}
+
+fn setup_hint() -> &'static str {
+    "\n(this test needs a Python with the client pinned in tests/opcua/requirements.txt: make one \
+     with `python3 -m venv DIR && DIR/bin/pip install -r tests/opcua/requirements.txt` and run \
+     with ECOSCAN_PYTHON=DIR/bin/python)"
 }
 
 /// `ecoscan run` of the rule controller against `sim`, serving OPC UA on `opcua`.
