@@ -420,6 +420,36 @@ fn a_plant_section_sets_what_it_names_and_defaults_the_rest() {
 }
 
 #[test]
+fn a_pumps_priming_range_defaults_to_its_kinds() {
+    use runtime::io_map::PumpKind;
+    // (the pump section's keys, the kind and the range read): the kind's range unless the
+    // section sets `max_on_s`, whatever the order of the keys.
+    let cases: &[(&str, PumpKind, f64)] = &[
+        ("", PumpKind::Container, 15.0),
+        ("kind = \"container\"", PumpKind::Container, 15.0),
+        ("kind = \"direct\"", PumpKind::Direct, 120.0),
+        ("kind = \"direct\"\nmax_on_s = 40.0", PumpKind::Direct, 40.0),
+        ("max_on_s = 40.0\nkind = \"direct\"", PumpKind::Direct, 40.0),
+        (
+            "kind = \"container\"\nmax_on_s = 9.0",
+            PumpKind::Container,
+            9.0,
+        ),
+    ];
+    for &(keys, kind, max_on_s) in cases {
+        let (t, _) = with_plant(&format!("[plant.vacuum_pump_1]\n{keys}"));
+        let map = IoMap::parse("plant.toml", &t, &[]).expect("valid");
+        let pump = map.plant().vacuum_pump_1;
+        assert_eq!((pump.kind, pump.max_on_s), (kind, max_on_s), "{keys:?}");
+        assert_eq!(
+            map.plant().vacuum_pump_2.max_on_s,
+            15.0,
+            "{keys:?}: pump 2 untouched"
+        );
+    }
+}
+
+#[test]
 fn the_plant_listing_reads_back_as_the_same_plant() {
     use runtime::io_map::{PlantConstants, plant_listing};
     let mut plant = PlantConstants::default();

@@ -68,19 +68,25 @@ pub struct TrainPriming {
 }
 
 impl TrainConfig {
-    /// The plant as the control program knows it: the map's, with this config's priming
-    /// ranges where it sets them.
+    /// The plant as the control program knows it: the map's, with the pump kind where this
+    /// config sets it (a pump whose kind that changes gets the kind's priming range,
+    /// [`PumpKind::default_max_on_s`], as the map's range was written for the other kind),
+    /// then this config's priming ranges where it sets them.
     pub fn plant(&self, map: &PlantConstants) -> PlantConstants {
         let mut p = *map;
+        if let Some(kind) = self.pump_kind {
+            for pump in [&mut p.vacuum_pump_1, &mut p.vacuum_pump_2] {
+                if pump.kind != kind {
+                    pump.kind = kind;
+                    pump.max_on_s = kind.default_max_on_s();
+                }
+            }
+        }
         if let Some(max) = self.priming.vacuum_pump_1_max_s {
             p.vacuum_pump_1.max_on_s = max;
         }
         if let Some(max) = self.priming.vacuum_pump_2_max_s {
             p.vacuum_pump_2.max_on_s = max;
-        }
-        if let Some(kind) = self.pump_kind {
-            p.vacuum_pump_1.kind = kind;
-            p.vacuum_pump_2.kind = kind;
         }
         p
     }
@@ -177,4 +183,62 @@ pub struct TrainOptions {
     pub progress: bool,
     /// Stop each learner after this many episodes without the final save (tests: a kill).
     pub kill_after: Option<u32>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What `plant` makes of a map's pump (kind, range) under a train kind and a `[priming]`
+    /// range: a kind that changes brings its range, a map range for the same kind stays, and
+    /// `[priming]` wins over both.
+    #[test]
+    fn the_train_kind_brings_its_range_and_priming_wins() {
+        let (c, d) = (PumpKind::Container, PumpKind::Direct);
+        type Pump = (PumpKind, f64);
+        let cases: &[(Pump, Option<PumpKind>, Option<f64>, Pump)] = &[
+            ((c, 15.0), None, None, (c, 15.0)),
+            ((c, 15.0), Some(d), None, (d, 120.0)),
+            ((c, 20.0), Some(c), None, (c, 20.0)),
+            ((d, 40.0), Some(d), None, (d, 40.0)),
+            ((d, 40.0), Some(c), None, (c, 15.0)),
+            ((c, 15.0), Some(d), Some(60.0), (d, 60.0)),
+            ((c, 15.0), None, Some(30.0), (c, 30.0)),
+        ];
+        for &((kind, max), train_kind, priming, want) in cases {
+            let mut map = PlantConstants::default();
+            map.vacuum_pump_1.kind = kind;
+            map.vacuum_pump_1.max_on_s = max;
+            map.vacuum_pump_2.kind = kind;
+            map.vacuum_pump_2.max_on_s = max;
+            let config = TrainConfig {
+                pump_kind: train_kind,
+                priming: TrainPriming {
+                    vacuum_pump_1_max_s: priming,
+                    vacuum_pump_2_max_s: None,
+                },
+                ..TrainConfig::default()
+            };
+            let p = config.plant(&map);
+            let case = format!("{kind:?} {max} s, train {train_kind:?}, priming {priming:?}");
+            assert_eq!(
+                (p.vacuum_pump_1.kind, p.vacuum_pump_1.max_on_s),
+                want,
+                "{case}"
+            );
+            let pump_2 = (
+                want.0,
+                if kind == want.0 {
+                    max
+                } else {
+                    want.0.default_max_on_s()
+                },
+            );
+            assert_eq!(
+                (p.vacuum_pump_2.kind, p.vacuum_pump_2.max_on_s),
+                pump_2,
+                "{case}"
+            );
+        }
+    }
 }

@@ -39,6 +39,25 @@ impl PumpKind {
         }
     }
 
+    /// The priming timer's setpoint range (`max_on_s`, s) a pump of this kind gets when the
+    /// map does not set one: a timer range, not the pump's best cycle (a range that ends at
+    /// the optimum would hand it to the learner, README "How the priming times are learned").
+    /// - [`PumpKind::Container`]: 15 s, either lab pump's full cycle with margin (also pump
+    ///   2's 11.1 s when it conveys 30 % slower); a longer cycle only holds a full container.
+    /// - [`PumpKind::Direct`]: 120 s. A direct pump's cycle gets cheaper per litre the longer
+    ///   it runs (its evacuation is spread over more litres) until the plant around it ends
+    ///   it: the destination's full switch, or the source running empty. On the lab plant's
+    ///   geometry that is tens of seconds: the band between a buffer's switches (10.45 L)
+    ///   takes 20 s at pump 1's rate and 28 s at pump 2's before any drain, and longer while
+    ///   the buffer drains; 120 s holds it down to a net filling rate of 0.09 L/s. A 15 s
+    ///   range cuts those cycles to a fifth of their length.
+    pub const fn default_max_on_s(self) -> f64 {
+        match self {
+            PumpKind::Container => 15.0,
+            PumpKind::Direct => 120.0,
+        }
+    }
+
     /// The kind named `name` in the map.
     pub fn from_name(name: &str) -> Option<PumpKind> {
         PumpKind::ALL.into_iter().find(|k| k.name() == name)
@@ -62,7 +81,8 @@ pub struct PumpConstants {
     pub capacity_l: f64,
     /// Upper bound of the conveying rate factor (drift margin, 1.3 = 30 % faster).
     pub flow_margin: f64,
-    /// Longest priming time a decision may ask for (s).
+    /// Longest priming time a decision may ask for (s); when the map does not set it, its
+    /// kind's [`PumpKind::default_max_on_s`].
     pub max_on_s: f64,
 }
 
@@ -145,11 +165,7 @@ impl Default for PlantConstants {
                 full_after_s: 4.575,
                 capacity_l: 2.2,
                 flow_margin: 1.3,
-                // The priming timer's setpoint range, not the pump's full time: a range that
-                // ends at the optimum would hand it to the learner (README, "How the priming
-                // times are learned"). 15 s holds either pump's full cycle with margin, also
-                // pump 2's 11.1 s when it conveys 30 % slower.
-                max_on_s: 15.0,
+                max_on_s: PumpKind::Container.default_max_on_s(),
             },
             // Nominal load 0.373 L/s × (9.5 − 0.979) s = 3.178 L; bound 3.5 L.
             vacuum_pump_2: PumpConstants {
@@ -159,7 +175,7 @@ impl Default for PlantConstants {
                 full_after_s: 9.5,
                 capacity_l: 3.5,
                 flow_margin: 1.3,
-                max_on_s: 15.0,
+                max_on_s: PumpKind::Container.default_max_on_s(),
             },
             // Assumed flap time; the simulator discharges at switch-off.
             discharge_s: 0.5,

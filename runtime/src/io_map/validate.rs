@@ -344,7 +344,11 @@ impl<'a> Validator<'a> {
                     },
                 );
                 match kind {
-                    Some(k) => into.kind = k,
+                    // The kind's timer range unless the section sets `max_on_s` (below).
+                    Some(k) => {
+                        into.kind = k;
+                        into.max_on_s = k.default_max_on_s();
+                    }
                     None => ok = false,
                 }
                 ok &= self.plant_keys(subject, header, pump.get_ref(), into, &PUMP_KEYS);
