@@ -314,76 +314,42 @@ fn what_would_not_fit_depends_on_the_pump_kind() {
 }
 
 #[test]
-fn a_direct_pump_waits_for_room_for_a_load_after_its_full_switch() {
-    // Both pumps wanted on, off (about to start). Full switch level 13.936 L of 17.42 L: a
-    // load fits below it when the buffer holds at most 13.936 − 3.178 = 10.758 L (pump 2,
-    // from the weight at 0.6 kg/L) or 13.936 − 2.124 = 11.812 L (pump 1, from buffer 2's
-    // level when mapped; else its empty switch says so).
+fn a_direct_pump_waits_for_its_restart_room_after_its_full_switch() {
+    // Both pumps wanted on, off (about to start). Full switch level 13.936 L of 17.42 L; the
+    // restart room is two nominal loads: free below it when the buffer holds at most
+    // 13.936 − 2 × 3.1783 = 7.579 L (pump 2, from the weight at 0.6 kg/L) or
+    // 13.936 − 2 × 2.1242 = 9.688 L = 55.61 % (pump 1, from buffer 2's level when mapped);
+    // either buffer's empty switch says so too.
     // Steps of one run: (buffer 2 full, buffer 2 empty, buffer 2 level %, buffer 3 full,
-    // buffer 3 litres, pump 1 and 2 started: container kind, direct kind)
+    // buffer 3 empty, buffer 3 litres, pump 1 and 2 started: container kind, direct kind)
     type Step = (
         bool,
         bool,
         Option<f64>,
         bool,
+        bool,
         f64,
         (bool, bool),
         (bool, bool),
     );
-    let steps: [Step; 7] = [
-        (false, false, None, false, 10.0, (true, true), (true, true)),
+    let (t, f) = (true, false);
+    let steps: [Step; 8] = [
+        (f, f, None, f, f, 10.0, (t, t), (t, t)),
         // The full switches come on: no start, either kind.
-        (
-            true,
-            false,
-            None,
-            true,
-            14.0,
-            (false, false),
-            (false, false),
-        ),
+        (t, f, None, t, f, 14.0, (f, f), (f, f)),
         // Off again, 13.5 L in buffer 3, buffer 2 between its switches: the direct pumps wait.
-        (
-            false,
-            false,
-            None,
-            false,
-            13.5,
-            (true, true),
-            (false, false),
-        ),
-        // 10.8 L: not yet room for pump 2's load; buffer 2's level says 11.9 L: not for pump 1's.
-        (
-            false,
-            false,
-            Some(68.3),
-            false,
-            10.8,
-            (true, true),
-            (false, false),
-        ),
-        // 10.7 L and 11.8 L (67.7 %): both fit.
-        (
-            false,
-            false,
-            Some(67.7),
-            false,
-            10.7,
-            (true, true),
-            (true, true),
-        ),
+        (f, f, None, f, f, 13.5, (t, t), (f, f)),
+        // 7.7 L: not yet room for pump 2's restart; buffer 2's level says 9.76 L (56.0 %):
+        // not for pump 1's (one nominal load, what they waited for before, would fit both).
+        (f, f, Some(56.0), f, f, 7.7, (t, t), (f, f)),
+        // 7.5 L and 9.67 L (55.5 %): both fit.
+        (f, f, Some(55.5), f, f, 7.5, (t, t), (t, t)),
         // Full again, then off with buffer 2 at its empty switch (level unmapped): pump 1 may
-        // start; pump 2 waits (13 L in buffer 3).
-        (
-            true,
-            false,
-            None,
-            true,
-            14.0,
-            (false, false),
-            (false, false),
-        ),
-        (false, true, None, false, 13.0, (true, true), (true, false)),
+        // start; pump 2 waits (13 L in buffer 3) until buffer 3's empty switch comes on (the
+        // weight, 8 L, not yet saying so).
+        (t, f, None, t, f, 14.0, (f, f), (f, f)),
+        (f, t, None, f, f, 13.0, (t, t), (t, f)),
+        (f, f, None, f, t, 8.0, (t, t), (t, t)),
     ];
     for kind in [PumpKind::Container, PumpKind::Direct] {
         let mut plant = PlantConstants::default();
@@ -395,12 +361,13 @@ fn a_direct_pump_waits_for_room_for_a_load_after_its_full_switch() {
             vacuum_pump_2_on: true,
             ..Commands::OFF
         };
-        for (i, &(f2, e2, l2, f3, l3, container, direct)) in steps.iter().enumerate() {
+        for (i, &(f2, e2, l2, f3, e3, l3, container, direct)) in steps.iter().enumerate() {
             let mut inputs = calm();
             inputs.buffer_2_full = Signal::good(f2);
             inputs.buffer_2_empty = Signal::good(e2);
             inputs.buffer_2_level_pct = Signal::good(l2);
             inputs.buffer_3_full = Signal::good(f3);
+            inputs.buffer_3_empty = Signal::good(e3);
             inputs.buffer_3_weight_kg = Signal::good(l3 * 0.6);
             let c = il.apply(&inputs, &want, [None, None]);
             let expected = if kind == PumpKind::Direct {
@@ -417,6 +384,23 @@ fn a_direct_pump_waits_for_room_for_a_load_after_its_full_switch() {
         let waits = il.trips()[InterlockId::VacuumPump1WaitsForRoom]
             + il.trips()[InterlockId::VacuumPump2WaitsForRoom];
         assert_eq!(waits, if kind == PumpKind::Direct { 2 + 1 } else { 0 });
+    }
+}
+
+#[test]
+fn a_direct_pumps_restart_room_is_two_loads_at_most_the_band() {
+    // (pump 1's average flow L/s, restart room L): 2 × flow × (4.575 − 0.567) s, capped at
+    // the band between the switches, 17.42 L × 60 % = 10.452 L.
+    let cases = [(0.53, 4.248_48), (1.0, 8.016), (1.5, 10.452), (3.0, 10.452)];
+    for (flow, want) in cases {
+        let mut plant = PlantConstants::default();
+        plant.vacuum_pump_1.kind = PumpKind::Direct;
+        plant.vacuum_pump_1.average_flow_l_per_s = flow;
+        let got = plant.direct_restart_room_l(&plant.vacuum_pump_1);
+        assert!(
+            (got - want).abs() < 1e-9,
+            "flow {flow}: {got} L, want {want} L"
+        );
     }
 }
 

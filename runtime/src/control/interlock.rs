@@ -12,7 +12,7 @@
 //! | `buffer_3_full` | vacuum pump 2 | dosing buffer 3's full switch is on |
 //! | `vacuum_pump_1_discharge_would_not_fit` | vacuum pump 1 | what it can still put into buffer 2, one scan ahead, exceeds buffer 2's room (below) |
 //! | `vacuum_pump_2_discharge_would_not_fit` | vacuum pump 2 | the same against dosing buffer 3's room |
-//! | `vacuum_pump_1_waits_for_room` | vacuum pump 1 (direct kind) | no start since buffer 2's full switch was last on, until buffer 2 has room for a load below it (below) |
+//! | `vacuum_pump_1_waits_for_room` | vacuum pump 1 (direct kind) | no start since buffer 2's full switch was last on, until buffer 2 has its restart room free below it (below) |
 //! | `vacuum_pump_2_waits_for_room` | vacuum pump 2 (direct kind) | the same for dosing buffer 3 |
 //! | `*_input_not_good` | that actuator | any input the actuator's interlocks depend on is not Good |
 //! | `*_discrepancy` | that actuator, for the rest of the run | its discrepancy alarm was raised ([`super::discrepancy`]): its running feedback disagreed with its command for the discrepancy time |
@@ -39,11 +39,13 @@
 //! time's energy before anything flows (section 5.2), and a direct pump started as soon as
 //! the switch goes off again conveys only the switch's hysteresis before the switch stops it
 //! again — cycle after cycle, nearly all of each one's energy spent on evacuation. So once
-//! the full switch has been on, a start is refused until the destination has room below its
-//! full switch for the pump's nominal load ([`PumpConstants::nominal_load_l`]): dosing
-//! buffer 3 by its weight; buffer 2 by its continuous level when mapped, else by its empty
-//! switch (below it the buffer has the volume between the switches free). A container pump
-//! does not need this: its full switch refuses a start only, its load comes at switch-off.
+//! the full switch has been on, a start is refused until the destination has its restart
+//! room free below its full switch ([`PlantConstants::direct_restart_room_l`]: two nominal
+//! loads, at most the band between the switches): dosing buffer 3 by its weight, buffer 2
+//! by its continuous level when mapped; either by its empty switch (below it the band is
+//! free). The next cycle, ended by the full switch again, then conveys at least that room.
+//! A container pump does not need this: its full switch refuses a start only, its load
+//! comes at switch-off.
 //!
 //! The rooms:
 //! - buffer 2 (pump 1): while the full switch is off the buffer holds less than 80 % of
@@ -160,11 +162,11 @@ interlocks! {
     VacuumPump1DischargeWouldNotFit = "vacuum_pump_1_discharge_would_not_fit",
     /// Vacuum pump 2's content would not fit into dosing buffer 3: stopped.
     VacuumPump2DischargeWouldNotFit = "vacuum_pump_2_discharge_would_not_fit",
-    /// Vacuum pump 1 (direct kind), stopped by buffer 2's full switch, waits for room for a
-    /// load before it starts again.
+    /// Vacuum pump 1 (direct kind), stopped by buffer 2's full switch, waits for its restart
+    /// room before it starts again.
     VacuumPump1WaitsForRoom = "vacuum_pump_1_waits_for_room",
-    /// Vacuum pump 2 (direct kind), stopped by dosing buffer 3's full switch, waits for room
-    /// for a load before it starts again.
+    /// Vacuum pump 2 (direct kind), stopped by dosing buffer 3's full switch, waits for its
+    /// restart room before it starts again.
     VacuumPump2WaitsForRoom = "vacuum_pump_2_waits_for_room",
     /// An input of the belt conveyor's interlock is not good: belt off.
     BeltConveyorInputNotGood = "belt_conveyor_input_not_good",
@@ -370,17 +372,22 @@ impl Interlocks {
         let buffer_3_room = (w.good && w.value.is_finite())
             .then(|| plant.buffer_volume_l - w.value.max(0.0) / plant.bulk_density_kg_per_l);
         // Direct pumps after their full switch (see the module header): the litres in the
-        // destination, where known, and whether a load fits below the full switch.
+        // destination, where known, and whether the restart room is free below the full
+        // switch; the empty switch on says the band between the switches is.
         let full_l = plant.buffer_volume_l - plant.room_above_full_switch_l();
-        let load_fits = |pump: &PumpConstants, held_l: Option<f64>| {
-            held_l.is_some_and(|l| l + pump.nominal_load_l() <= full_l)
+        let has_room = |pump: &PumpConstants, held_l: Option<f64>, empty: &super::Signal<bool>| {
+            held_l.is_some_and(|l| l + plant.direct_restart_room_l(pump) <= full_l)
+                || empty.get() == Some(true)
         };
-        let buffer_2_l = plant.buffer_2_l(inputs);
-        let buffer_2_has_room = load_fits(&plant.vacuum_pump_1, buffer_2_l)
-            || inputs.buffer_2_empty.get() == Some(true);
-        let buffer_3_has_room = load_fits(
+        let buffer_2_has_room = has_room(
+            &plant.vacuum_pump_1,
+            plant.buffer_2_l(inputs),
+            &inputs.buffer_2_empty,
+        );
+        let buffer_3_has_room = has_room(
             &plant.vacuum_pump_2,
             buffer_3_room.map(|room| plant.buffer_volume_l - room),
+            &inputs.buffer_3_empty,
         );
         let waits = &mut self.waits_for_room;
         let mut wait = |k: usize,

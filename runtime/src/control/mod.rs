@@ -53,7 +53,7 @@ pub use crate::process::{ProcessInputs, Signal};
 pub use discrepancy::{Actuator, ActuatorCounts, Disagreement, Discrepancies, DiscrepancyAlarms};
 pub use interlock::{InterlockConfig, InterlockId, InterlockTrips, Interlocks};
 pub use paper_baseline::{PaperBaseline, PaperBaselineConfig};
-pub use plant::{BeltConstants, PlantConstants, PumpConstants, PumpKind};
+pub use plant::{BeltConstants, DIRECT_RESTART_LOADS, PlantConstants, PumpConstants, PumpKind};
 use pump_cycle::CycleMeter;
 pub use pump_cycle::{PumpCycle, PumpCycleTotals};
 pub use rule::{Rule, RuleConfig};

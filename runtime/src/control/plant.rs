@@ -6,6 +6,15 @@
 pub use crate::io_map::{BeltConstants, PlantConstants, PumpConstants, PumpKind};
 use crate::process::ProcessInputs;
 
+/// Nominal loads of room a direct pump waits for after its destination's full switch stopped
+/// it ([`PlantConstants::direct_restart_room_l`]). The longer a direct pump's cycle, the less
+/// its evacuation weighs, so the more room the better, until the source runs dry during the
+/// cycle: then the pump runs at full power for what the source's feeder brings. Measured on
+/// the direct-pump drift scenario (README, "Direct vacuum pumps"; 10 seeds): the learner at
+/// 1.032 × the limit waiting for 1 load, 1.019 × for 1.5, 1.012 × for 2, 1.031 ± 0.025 × for
+/// 3 and 1.044 × for the whole band (pump 1's source ran dry 29 % of its on-time).
+pub const DIRECT_RESTART_LOADS: f64 = 2.0;
+
 impl PumpConstants {
     /// Nominal volume a full cycle moves (L): average rate × conveying time.
     pub fn nominal_load_l(&self) -> f64 {
@@ -86,6 +95,20 @@ impl PlantConstants {
     /// is off (17.42 L × 20 % = 3.484 L for the lab plant).
     pub fn room_above_full_switch_l(&self) -> f64 {
         self.buffer_volume_l * (1.0 - self.buffer_full_switch_pct / 100.0)
+    }
+
+    /// Volume between a buffer's empty and full switches (L): 17.42 L × 60 % = 10.45 L for
+    /// the lab plant.
+    pub fn switch_band_l(&self) -> f64 {
+        self.buffer_volume_l * (self.buffer_full_switch_pct - self.buffer_empty_switch_pct) / 100.0
+    }
+
+    /// The room (L) below its destination's full switch that a direct pump stopped by that
+    /// switch waits for before it starts again ([`super::interlock`]): [`DIRECT_RESTART_LOADS`]
+    /// nominal loads, at most [`PlantConstants::switch_band_l`] (the lab plant: 4.25 L for
+    /// pump 1, 6.36 L for pump 2).
+    pub fn direct_restart_room_l(&self, pump: &PumpConstants) -> f64 {
+        (DIRECT_RESTART_LOADS * pump.nominal_load_l()).min(self.switch_band_l())
     }
 
     /// A mini hopper level (%) as litres.
