@@ -95,7 +95,7 @@ process_image! {
         /// it). Unmapped: unavailable; the buffer's switches tell enough.
         buffer_1_level_pct: MaybeNumber = "buffer_1_level", Optional else None;
         /// Buffer 2 level (%). Mapped, it adds the learner's `module-flow` reward term of
-        /// buffer 2 and lets a direct vacuum pump 1 start again as soon as a load fits.
+        /// buffer 2 and lets a direct vacuum pump 1 start again as soon as its restart room is free.
         /// Unmapped: unavailable; a direct vacuum pump 1 starts again at buffer 2's empty
         /// switch.
         buffer_2_level_pct: MaybeNumber = "buffer_2_level", Optional else None;
