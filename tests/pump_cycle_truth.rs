@@ -2,7 +2,7 @@
 //! source mini hopper's drop and the feeder's inflow) against the simulator's truth (the
 //! litres each pump drew, `Meters::pumped_l`), cycle by cycle, for both pump models, `rule`
 //! and the learner, over the drift scenario (the change at 600 s: pump 1 30 % faster, pump 2
-//! 30 % slower, demand 20 % higher), 40 plant minutes at the training cycle (100 ms).
+//! 30 % slower, demand 20 % higher), 50 plant minutes at the training cycle (100 ms).
 //!
 //! Nothing in the measurement is told the pump model. The truth of a cycle is the pump's
 //! drawn litres between the completions of its previous cycle and this one (a pump draws
@@ -70,7 +70,7 @@ fn run(kind: ControllerKind, model: PumpModel, map_kind: PumpKind) -> Run {
     let mut truth_at = [0.0f64; 2];
     let mut errors = [Errors::default(), Errors::default()];
     let mut rel_sum = [0.0f64; 2];
-    for _ in 0..24_000 {
+    for _ in 0..30_000 {
         scanner.scan(&mut transport, runtime::timing::now_ns());
         let pumped = transport.device().plant().meters().pumped_l;
         for (k, t) in scanner.program().pump_cycle_totals().iter().enumerate() {
