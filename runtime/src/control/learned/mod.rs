@@ -8,8 +8,9 @@
 //! - **Actions**: vacuum pump 1 and 2 priming times and the belt conveyor speed (continuous,
 //!   Gaussian policy, eq. 24) and the vibration conveyor on/off (Gibbs, eq. 23). The learner
 //!   works on each continuous action as a fraction of its setpoint range (priming time
-//!   `0..=max_on_s`, 15 s, a timer range and not the pumps' full times; belt `0..=max_rpm`):
-//!   the ranges are the only thing it is told about the plant ([`SignalRanges`]).
+//!   `0..=max_on_s`, a timer range by pump kind, 15 s container and 120 s direct, not the
+//!   pumps' full times; belt `0..=max_rpm`): the ranges are the only thing it is told about
+//!   the plant ([`SignalRanges`]).
 //!   The priming times are learned by cycle-level credit (below); the belt and the vibration
 //!   conveyor by the paper's per-decision actor.
 //! - **Reward** per decision period (eq. 35, `r = w_m·m − w_e·Σe − w_p·p`), with `Σe` the
