@@ -9,6 +9,8 @@
 //! stated as tolerances in [`cycle_energy_matches_per_drive_truth`]'s table; `Σ e` per
 //! episode in [`episode_energy_matches_per_drive_truth`].
 
+mod common;
+
 use std::path::Path;
 
 use ecoscan::cosim::InProcess;
@@ -195,19 +197,8 @@ fn episode_energy_matches_per_drive_truth() {
 /// drift: README, "Energy metering".)
 #[test]
 fn training_per_module_matches_per_drive() {
-    use ecoscan::train::{ControllerSummary, TrainOptions, TrainScenario, run_jobs, summarize};
-    let o = TrainOptions {
-        episodes: 300,
-        seeds: 4,
-        config: TrainConfig::default(),
-        scenario: TrainScenario::nominal(),
-        threads: 2,
-        retain_dir: None,
-        retain_every: 50,
-        resume: false,
-        progress: false,
-        kill_after: None,
-    };
+    use ecoscan::train::{ControllerSummary, run_jobs, summarize};
+    let o = common::train_options(300, 4);
     let summary = |map: &str| {
         let map = load_map(&Path::new(env!("CARGO_MANIFEST_DIR")).join(map)).expect("map");
         let results = run_jobs(&map, &o).expect("runs");

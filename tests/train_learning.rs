@@ -1,24 +1,10 @@
 //! `ecoscan train` end to end through the library: learning happens, runs are deterministic,
 //! the baselines are where the physics says.
 
-use ecoscan::train::{
-    JobResult, TrainConfig, TrainOptions, TrainScenario, load_map, run_jobs, summarize,
-};
+mod common;
 
-fn options(episodes: u32, seeds: u32) -> TrainOptions {
-    TrainOptions {
-        episodes,
-        seeds,
-        config: TrainConfig::default(),
-        scenario: TrainScenario::nominal(),
-        threads: 2,
-        retain_dir: None,
-        retain_every: 50,
-        resume: false,
-        progress: false,
-        kill_after: None,
-    }
-}
+use common::train_options;
+use ecoscan::train::{JobResult, TrainScenario, load_map, run_jobs, summarize};
 
 fn map() -> runtime::io_map::IoMap {
     load_map(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("io_map.toml"))
@@ -42,7 +28,7 @@ fn j_per_l(job: &JobResult, from: u32, to: u32) -> f64 {
 /// with no spill and no shortfall.
 #[test]
 fn the_learner_gets_cheaper_than_its_first_episodes() {
-    let results = run_jobs(&map(), &options(120, 1)).expect("runs");
+    let results = run_jobs(&map(), &train_options(120, 1)).expect("runs");
     let learner = results
         .iter()
         .find(|j| j.controller == "learner")
@@ -62,7 +48,7 @@ fn the_learner_gets_cheaper_than_its_first_episodes() {
 #[test]
 fn same_seeds_same_results() {
     let map = map();
-    let mut o = options(30, 3);
+    let mut o = train_options(30, 3);
     let a = run_jobs(&map, &o).expect("runs");
     o.threads = 1;
     let b = run_jobs(&map, &o).expect("runs");
@@ -81,7 +67,7 @@ fn same_seeds_same_results() {
 /// small; the summary says so.
 #[test]
 fn baselines_sit_at_the_limit_on_the_nominal_plant() {
-    let o = options(100, 1);
+    let o = train_options(100, 1);
     let results = run_jobs(&map(), &o).expect("runs");
     let s = summarize(&results, &o, 1, map().plant());
     assert!(
@@ -122,7 +108,7 @@ fn baselines_sit_at_the_limit_on_the_nominal_plant() {
 #[test]
 #[ignore]
 fn full_run_meets_the_nominal_targets() {
-    let o = options(450, 10);
+    let o = train_options(450, 10);
     let results = run_jobs(&map(), &o).expect("runs");
     let s = summarize(&results, &o, 10, map().plant());
     assert!(s.energy_vs_limit <= 1.05, "{}", s.energy_vs_limit);
@@ -148,7 +134,7 @@ fn full_run_meets_the_nominal_targets() {
 #[test]
 #[ignore]
 fn full_drift_run_meets_the_drift_target() {
-    let mut o = options(450, 10);
+    let mut o = train_options(450, 10);
     o.scenario = TrainScenario::drift(450, o.config.scan.episode_s);
     o.episodes = 600;
     let results = run_jobs(&map(), &o).expect("runs");

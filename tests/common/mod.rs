@@ -261,3 +261,20 @@ pub fn assert_not_below_limit(
     );
     (ratio, worst)
 }
+
+/// `ecoscan train`'s options for the nominal plant with the default configuration, on 2
+/// threads, no retain, no progress: what the library-level training tests share.
+pub fn train_options(episodes: u32, seeds: u32) -> ecoscan::train::TrainOptions {
+    ecoscan::train::TrainOptions {
+        episodes,
+        seeds,
+        config: ecoscan::train::TrainConfig::default(),
+        scenario: ecoscan::train::TrainScenario::nominal(),
+        threads: 2,
+        retain_dir: None,
+        retain_every: 50,
+        resume: false,
+        progress: false,
+        kill_after: None,
+    }
+}
