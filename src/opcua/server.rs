@@ -168,7 +168,11 @@ fn serve(
         }
         let subscriptions = Arc::clone(handle.subscriptions());
         tokio::select! {
-            served = server.run_with(listener) => served.map_err(OpcUaError::Serve),
+            served = server.run_with(listener) => served.map_err(|e| {
+                // Said when it happens, not only at the end of the run.
+                tracing::error!("OPC UA server stopped serving: {e}");
+                OpcUaError::Serve(e)
+            }),
             failed = updater.run(nodes, subscriptions, period) => {
                 tracing::error!("OPC UA server: updating the variables failed: {failed}");
                 Err(OpcUaError::Update(failed))
