@@ -41,8 +41,30 @@ impl Drop for Proc {
     }
 }
 
+/// The simulator's per-module map with each device's reconnect backoff capped at 50 ms. The
+/// backoff counts wall time while this run's plant goes 100 times faster, so with the map's
+/// 2 s cap a loaded host could leave module 2's device unreconnected for up to 200 plant
+/// seconds after its restart (once measured: 2098 lost scans for a 1200-scan outage); this
+/// test is about what the outage stops, not about the backoff.
 fn per_module_map() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("plant_sim/maps/per_module.toml")
+    static PATH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PATH.get_or_init(|| {
+        let source =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("plant_sim/maps/per_module.toml");
+        let text = std::fs::read_to_string(&source).expect("the per-module map");
+        let line = "timeout_ms = 50\n";
+        assert_eq!(text.matches(line).count(), 3, "a {line:?} line per device");
+        let dir = std::env::temp_dir().join(format!("ecoscan-per-module-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let copy = dir.join("per_module.toml");
+        std::fs::write(
+            &copy,
+            text.replace(line, "timeout_ms = 50\nreconnect_cap_ms = 50\n"),
+        )
+        .expect("write the map copy");
+        copy
+    })
+    .clone()
 }
 
 /// The next line of the simulator's stdout (panics at end of file).
